@@ -1,0 +1,63 @@
+"""Pad frames: unit pressing direction ``n`` and in-plane axes ``t1``, ``t2``.
+
+A frame is a (3, 3) float array whose rows are ``n, t1, t2`` (object frame), with
+``t2 = n x t1`` so that ``(t1, t2, n)`` is right-handed. See docs/CONVENTIONS.md.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import tolerances
+
+
+def check_unit(vector, name: str = "vector") -> np.ndarray:
+    """Coerce to a (3,) float unit vector; normalise within ``tolerances.UNIT``.
+
+    Raises
+    ------
+    ValueError
+        When the shape is not (3,), a value is not finite, or the length is off by more
+        than the tolerance.
+    """
+    v = np.asarray(vector, dtype=np.float64)
+    if v.shape != (3,):
+        raise ValueError(f"expected {name} with shape (3,), got {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise ValueError(f"{name} must be finite, got {v.tolist()}")
+    length = float(np.linalg.norm(v))
+    if abs(length - 1.0) > tolerances.UNIT:
+        raise ValueError(f"{name} must be a unit vector, got length {length:.9g}")
+    return v / length
+
+
+def pad_frame(normal, pad_axis=None) -> np.ndarray:
+    """Pad frame from a pressing direction and an optional ``t1`` hint.
+
+    Parameters
+    ----------
+    normal : (3,) float
+        Unit pressing direction, from the finger into the object.
+    pad_axis : (3,) float, optional
+        Direction of ``t1``; made orthogonal to ``normal``. Without it, the world axis
+        least aligned with ``normal`` is used (x before y before z on ties).
+
+    Returns
+    -------
+    frame : (3, 3) float
+        Rows ``n, t1, t2``.
+    """
+    n = check_unit(normal, "normal")
+    if pad_axis is None:
+        axis = np.zeros(3)
+        axis[int(np.argmin(np.abs(n)))] = 1.0
+    else:
+        axis = np.asarray(pad_axis, dtype=np.float64)
+        if axis.shape != (3,) or not np.all(np.isfinite(axis)):
+            raise ValueError(f"expected finite pad_axis with shape (3,), got {axis!r}")
+    t1 = axis - np.dot(axis, n) * n
+    length = float(np.linalg.norm(t1))
+    if length < 1e-6 * max(float(np.linalg.norm(axis)), 1e-300):
+        raise ValueError("pad_axis must not be parallel to the normal")
+    t1 /= length
+    return np.stack([n, t1, np.cross(n, t1)])

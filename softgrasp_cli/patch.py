@@ -1,0 +1,339 @@
+"""The contact patch of one soft pad: placement, penetrated faces, regions, integrals.
+
+Coordinates are taken in the pad frame about the contact point ``o``: ``(x, y)`` along
+``(t1, t2)`` in the pad plane and ``z = n . (X - o)`` along the pressing direction. A face is
+handled as its projected triangle ``(3, 2)`` with its depth as an affine function
+``z = alpha + beta x + gamma y``, so the displacement ``u = touch + depth - z`` is affine on
+every clipped piece and every integral is exact (``integrate``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq
+
+from . import graph, integrate, polygon, tolerances
+from .frames import pad_frame
+from .mesh import PreparedMesh
+from .pads import PadShape
+from .records import Patch
+
+#: A triangle cut by more pad edges than this is handled the other way round: the pad
+#: piece is clipped by the triangle's three edges (a big face under a round pad).
+MAX_CUTS = 6
+
+#: Slack (m) on FCL query boxes; exact clipping follows, so extra faces are harmless.
+QUERY_SLACK = 1e-7
+
+
+@dataclass(frozen=True, slots=True)
+class Projected:
+    """Faces facing the pad, projected to the pad plane.
+
+    Attributes
+    ----------
+    faces : (k,) int
+        Mesh face ids.
+    triangles : (k, 3, 2) float
+        Counter-clockwise in ``(t1, t2)``, m.
+    z : (k, 3) float
+        Vertex depths along ``n``, m.
+    plane : (k, 3) float
+        ``(alpha, beta, gamma)`` of ``z = alpha + beta x + gamma y``.
+    """
+
+    faces: np.ndarray
+    triangles: np.ndarray
+    z: np.ndarray
+    plane: np.ndarray
+
+
+def press_pad(
+    mesh: PreparedMesh,
+    point,
+    normal,
+    pad: PadShape,
+    h_max: float,
+    *,
+    pad_axis=None,
+    press: str = "depth",
+    stiffness: float | None = None,
+    f_max: float | None = None,
+    start: float | None = None,
+) -> Patch:
+    """Slide a pad along ``normal`` to first touch, press it, and integrate its patch.
+
+    Parameters
+    ----------
+    mesh : PreparedMesh
+    point : (3,) float
+        A point of the pad's centre line, object frame, m.
+    normal : (3,) float
+        Unit pressing direction, from the finger into the object.
+    pad : PadShape
+        Flat area in ``(t1, t2)`` about the centre line.
+    h_max : float
+        Press depth (``press='depth'``) or its upper bound (``press='force'``), m.
+    pad_axis : (3,) float, optional
+        Direction of ``t1`` (see ``frames.pad_frame``).
+    press : {'depth', 'force'}
+        ``force`` presses until ``stiffness * volume == f_max``, never deeper than ``h_max``.
+    stiffness : float, optional
+        ``k = K / h``, N/m^3; needed by ``press='force'``.
+    f_max : float, optional
+        N; needed by ``press='force'``.
+    start : float, optional
+        Depth ``z`` (m, along ``normal`` from ``point``) where the pad starts; surface behind
+        it is never touched. By default the pad starts outside the whole mesh.
+
+    Returns
+    -------
+    patch : Patch
+        ``contact_area == 0`` and ``n_regions == 0`` when the pad touches nothing.
+    """
+    h_max = float(h_max)
+    if not h_max > 0.0:
+        raise ValueError(f"h_max must be positive, got {h_max}")
+    if press not in ("depth", "force"):
+        raise ValueError(f"press must be 'depth' or 'force', got {press!r}")
+    if press == "force" and not (stiffness and stiffness > 0 and f_max and f_max > 0):
+        raise ValueError("press='force' needs a positive stiffness and f_max")
+    o = np.asarray(point, dtype=np.float64)
+    if o.shape != (3,) or not np.all(np.isfinite(o)):
+        raise ValueError(f"expected a finite point with shape (3,), got {o!r}")
+    frame = pad_frame(normal, pad_axis)
+
+    z_mid = float(frame[0] @ (mesh.center - o))
+    z_far = z_mid + mesh.radius * (1.0 + 1e-9)
+    z_near = z_mid - mesh.radius * (1.0 + 1e-9) if start is None else float(start)
+    if z_near >= z_far:
+        return _no_contact()
+
+    swept = project(mesh, _faces_in_slab(mesh, o, frame, pad, z_near, z_far), o, frame)
+    touch = first_touch(swept, pad, z_near)
+    if touch is None:
+        return _no_contact()
+
+    pressed = project(mesh, _faces_in_slab(mesh, o, frame, pad, touch, touch + h_max), o, frame)
+    pieces, counts, parent = clip_to_pad(pressed.triangles, pad)
+    pieces, counts, parent = _visible(mesh, pressed, pieces, counts, parent, touch + h_max)
+    if len(parent) == 0:
+        return _no_contact()
+
+    depth = h_max
+    if press == "force":
+        def excess(d):
+            return stiffness * _integrals(pressed, pieces, counts, parent, touch, d)[1] - f_max
+
+        if excess(h_max) > 0.0:
+            depth = brentq(excess, 0.0, h_max, xtol=1e-15, rtol=1e-13)
+
+    area, volume, cop, e_n, faces = _integrals(pressed, pieces, counts, parent, touch, depth, full=True)
+    if not volume > 0.0:
+        return _no_contact()
+    n_regions = int(graph.regions(*mesh.adjacency, faces).max() + 1)
+    cop_obj = o + frame[1] * cop[0] + frame[2] * cop[1] + frame[0] * cop[2]
+    return Patch(
+        contact_area=area,
+        volume=volume,
+        cop=cop_obj,
+        e_n=e_n,
+        depth=depth,
+        touch=float(frame[0] @ o + touch),
+        n_faces=len(faces),
+        n_regions=n_regions,
+    )
+
+
+def project(mesh: PreparedMesh, faces, origin, frame) -> Projected:
+    """Faces that face the pad, in pad coordinates about ``origin``.
+
+    Parameters
+    ----------
+    mesh : PreparedMesh
+    faces : (k,) int
+    origin : (3,) float
+    frame : (3, 3) float
+        Rows ``n, t1, t2``.
+    """
+    faces = np.asarray(faces, dtype=np.int64)
+    faces = faces[mesh.face_normals[faces] @ frame[0] < -tolerances.FACING]
+    corners = mesh.vertices[mesh.faces[faces]] - origin
+    local = corners @ frame.T  # (k, 3, [z, x, y])
+    z, xy = local[..., 0], local[..., 1:]
+    d1, d2 = xy[:, 1] - xy[:, 0], xy[:, 2] - xy[:, 0]
+    det = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+    keep = det != 0.0
+    faces, z, xy, d1, d2, det = faces[keep], z[keep], xy[keep], d1[keep], d2[keep], det[keep]
+    dz1, dz2 = z[:, 1] - z[:, 0], z[:, 2] - z[:, 0]
+    beta = (dz1 * d2[:, 1] - dz2 * d1[:, 1]) / det
+    gamma = (d1[:, 0] * dz2 - d2[:, 0] * dz1) / det
+    alpha = z[:, 0] - beta * xy[:, 0, 0] - gamma * xy[:, 0, 1]
+    cw = det < 0.0
+    xy[cw] = xy[cw][:, [0, 2, 1]]
+    z[cw] = z[cw][:, [0, 2, 1]]
+    return Projected(faces, xy, z, np.stack([alpha, beta, gamma], axis=1))
+
+
+def clip_to_pad(triangles, pad: PadShape):
+    """Clip projected triangles by the pad's flat area.
+
+    Parameters
+    ----------
+    triangles : (k, 3, 2) float
+        Counter-clockwise.
+    pad : PadShape
+
+    Returns
+    -------
+    pieces : (N, C, 2) float
+        Non-empty clipped pieces.
+    counts : (N,) int
+    parent : (N,) int
+        Row of ``triangles`` each piece came from.
+    """
+    out = []
+    for piece, planes in zip(pad.pieces, pad.halfplanes):
+        dist = triangles[..., 0, None] * planes[:, 0] + triangles[..., 1, None] * planes[:, 1] - planes[:, 2]
+        outside = dist > 0.0  # (k, 3, E)
+        dropped = outside.all(axis=1).any(axis=1)
+        cuts = outside.any(axis=1) & ~dropped[:, None]
+        n_cuts = cuts.sum(axis=1)
+        rows = np.flatnonzero(~dropped & (n_cuts == 0))
+        out.append((triangles[rows], np.full(len(rows), 3), rows))
+        rows = np.flatnonzero(~dropped & (n_cuts > 0) & (n_cuts <= MAX_CUTS))
+        if len(rows):
+            width = int(n_cuts[rows].max())
+            # per row, its cutting edges first; the rest of the list keeps everything
+            order = np.argsort(~cuts[rows], axis=1, kind="stable")[:, :width]
+            chosen = planes[order]
+            chosen[np.arange(width)[None, :] >= n_cuts[rows][:, None]] = polygon.KEEP_ALL
+            out.append((*polygon.clip_many(triangles[rows], np.full(len(rows), 3), chosen), rows))
+        rows = np.flatnonzero(~dropped & (n_cuts > MAX_CUTS))
+        if len(rows):
+            subject = np.repeat(piece[None], len(rows), axis=0)
+            clipped = polygon.clip_many(subject, np.full(len(rows), subject.shape[1]), polygon.triangle_halfplanes(triangles[rows]))
+            out.append((*clipped, rows))
+    return _stack(out)
+
+
+def first_touch(swept: Projected, pad: PadShape, z_near: float) -> float | None:
+    """Depth ``z`` where the sliding pad first meets the facing surface, or None.
+
+    Only faces that may hold the minimum are clipped: a face whose lowest vertex lies
+    deeper than some vertex already inside the pad cannot.
+    """
+    if len(swept.faces) == 0:
+        return None
+    z = np.maximum(swept.z, z_near) if np.isfinite(z_near) else swept.z
+    inside = np.zeros(swept.z.shape, dtype=bool)
+    for planes in pad.halfplanes:
+        dist = swept.triangles[..., 0, None] * planes[:, 0] + swept.triangles[..., 1, None] * planes[:, 1] - planes[:, 2]
+        inside |= (dist <= 0.0).all(axis=-1)
+    bound = np.min(np.where(inside, z, np.inf))
+    rows = np.flatnonzero(z.min(axis=1) <= bound)
+    pieces, counts, parent = clip_to_pad(swept.triangles[rows], pad)
+    if len(parent) == 0:
+        return None
+    plane = swept.plane[rows][parent]
+    depth = plane[:, 0:1] + plane[:, 1:2] * pieces[..., 0] + plane[:, 2:3] * pieces[..., 1]
+    live = np.arange(pieces.shape[1])[None, :] < counts[:, None]
+    touch = float(np.min(np.where(live, depth, np.inf)))
+    return max(touch, z_near)
+
+
+def _visible(mesh, pressed: Projected, pieces, counts, parent, z_limit):
+    """Drop pieces above no pressed surface, and faces hidden behind another region.
+
+    Within one connected region the surface is single-valued under the pad; a second
+    region (a second bump, or a surface behind a thin part) counts only where no other
+    pressed face lies nearer the pad.
+    """
+    plane = pressed.plane[parent]
+    depth = plane[:, 0:1] + plane[:, 1:2] * pieces[..., 0] + plane[:, 2:3] * pieces[..., 1]
+    live = np.arange(pieces.shape[1])[None, :] < counts[:, None]
+    pressed_rows = np.min(np.where(live, depth, np.inf), axis=1) < z_limit
+    pieces, counts, parent = pieces[pressed_rows], counts[pressed_rows], parent[pressed_rows]
+    faces = pressed.faces[parent]
+    unique, inverse = np.unique(faces, return_inverse=True)
+    labels = graph.regions(*mesh.adjacency, unique)
+    if len(unique) == 0 or labels.max() == 0:
+        return pieces, counts, parent
+    label = labels[inverse]
+    centroid = np.where(live[pressed_rows][..., None], pieces, 0.0).sum(axis=1) / counts[:, None]
+    z_self = plane[pressed_rows, 0] + plane[pressed_rows, 1] * centroid[:, 0] + plane[pressed_rows, 2] * centroid[:, 1]
+    tri = pressed.triangles[parent]
+    hidden = np.zeros(len(parent), dtype=bool)
+    chunk = max(1, 2_000_000 // max(len(parent), 1))
+    for s in range(0, len(parent), chunk):
+        p = centroid[s : s + chunk, None, :]
+        a, b, c = tri[None, :, 0], tri[None, :, 1], tri[None, :, 2]
+        w0 = _cross(b - a, p - a)
+        w1 = _cross(c - b, p - b)
+        w2 = _cross(a - c, p - c)
+        covers = (w0 >= 0) & (w1 >= 0) & (w2 >= 0)
+        z_other = plane[pressed_rows][None, :, 0] + plane[pressed_rows][None, :, 1] * p[..., 0] + plane[pressed_rows][None, :, 2] * p[..., 1]
+        other = label[None, :] != label[s : s + chunk, None]
+        hidden[s : s + chunk] = np.any(covers & other & (z_other < z_self[s : s + chunk, None] - 1e-12), axis=1)
+    keep = ~hidden
+    return pieces[keep], counts[keep], parent[keep]
+
+
+def _integrals(pressed: Projected, pieces, counts, parent, touch, depth, full=False):
+    """Area, volume, centre of pressure (pad coordinates) and ``e_n`` at a press depth."""
+    plane = pressed.plane[parent]
+    # u = a + b x + c y on each piece
+    a, b, c = touch + depth - plane[:, 0], -plane[:, 1], -plane[:, 2]
+    cut, n_cut = polygon.clip(pieces, counts, np.stack([-b, -c, a], axis=1))
+    m = integrate.moments(cut, n_cut)
+    area_, sx, sy, sxx, sxy, syy = m.T
+    volume = a * area_ + b * sx + c * sy
+    total = float(volume.sum())
+    if not full:
+        return None, total
+    alive = n_cut > 0
+    if not total > 0.0:
+        return 0.0, 0.0, np.full(3, np.nan), 0.0, np.zeros(0, dtype=np.int64)
+    mx = float(np.sum(a * sx + b * sxx + c * sxy))
+    my = float(np.sum(a * sy + b * sxy + c * syy))
+    u2 = a * a * area_ + 2 * a * b * sx + 2 * a * c * sy + b * b * sxx + 2 * b * c * sxy + c * c * syy
+    mz = (touch + depth) * total - float(u2.sum())
+    cop = np.array([mx, my, mz]) / total
+    radial = integrate.radial_moments(cut, n_cut, cop[:2])
+    shifted = a + b * cop[0] + c * cop[1]
+    torsion = float(np.sum(shifted * radial[:, 0] + b * radial[:, 1] + c * radial[:, 2]))
+    faces = np.unique(pressed.faces[parent[alive]])
+    return float(area_.sum()), total, cop, torsion / total, faces
+
+
+def _faces_in_slab(mesh, origin, frame, pad, z0, z1):
+    lo, hi = pad.bounds
+    mid = (lo + hi) / 2.0
+    centre = origin + frame[1] * mid[0] + frame[2] * mid[1] + frame[0] * (z0 + z1) / 2.0
+    half = np.array([(hi[0] - lo[0]) / 2.0, (hi[1] - lo[1]) / 2.0, (z1 - z0) / 2.0]) + QUERY_SLACK
+    return mesh.bvh.faces_in_box(centre, frame[[1, 2, 0]].T, half)
+
+
+def _stack(parts):
+    parts = [p for p in parts if len(p[2])]
+    if not parts:
+        return np.zeros((0, 3, 2)), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    cap = max(p[0].shape[1] for p in parts)
+    pieces = np.concatenate([np.pad(p[0], ((0, 0), (0, cap - p[0].shape[1]), (0, 0))) for p in parts])
+    counts = np.concatenate([p[1] for p in parts])
+    parent = np.concatenate([p[2] for p in parts])
+    keep = counts >= 3
+    return pieces[keep], counts[keep], parent[keep]
+
+
+def _cross(u, v):
+    return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+
+
+def _no_contact() -> Patch:
+    return Patch(
+        contact_area=0.0, volume=0.0, cop=np.full(3, np.nan), e_n=0.0,
+        depth=0.0, touch=float("nan"), n_faces=0, n_regions=0,
+    )
