@@ -55,6 +55,16 @@ class MeshBVH:
         fcl.collide(self._object, box, request, result)
         return np.unique(np.fromiter((c.b1 for c in result.contacts), dtype=np.int64, count=len(result.contacts)))
 
+    def distance_to_box(self, center, rotation, half_extents) -> float:
+        """Euclidean distance (m) from the mesh surface to a solid box; 0 when they meet."""
+        box = fcl.CollisionObject(
+            fcl.Box(*(2.0 * np.asarray(half_extents, dtype=np.float64))),
+            fcl.Transform(np.asarray(rotation, dtype=np.float64), np.asarray(center, dtype=np.float64)),
+        )
+        result = fcl.DistanceResult()
+        distance = fcl.distance(self._object, box, fcl.DistanceRequest(enable_nearest_points=False), result)
+        return max(float(distance), 0.0)
+
     def collides_with(self, other: "MeshBVH", other2self) -> bool:
         """Whether another mesh, placed by a (4, 4) transform into this mesh's frame, intersects it."""
         other2self = np.asarray(other2self, dtype=np.float64)

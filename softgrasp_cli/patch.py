@@ -62,6 +62,7 @@ def press_pad(
     stiffness: float | None = None,
     f_max: float | None = None,
     start: float | None = None,
+    travel: float | None = None,
 ) -> Patch:
     """Slide a pad along ``normal`` to first touch, press it, and integrate its patch.
 
@@ -87,6 +88,9 @@ def press_pad(
     start : float, optional
         Depth ``z`` (m, along ``normal`` from ``point``) where the pad starts; surface behind
         it is never touched. By default the pad starts outside the whole mesh.
+    travel : float, optional
+        Farthest the pad may slide from ``start`` before touching, m (a finger closing
+        fully); no contact beyond it.
 
     Returns
     -------
@@ -108,15 +112,15 @@ def press_pad(
     z_mid = float(frame[0] @ (mesh.center - o))
     z_far = z_mid + mesh.radius * (1.0 + 1e-9)
     z_near = z_mid - mesh.radius * (1.0 + 1e-9) if start is None else float(start)
+    if travel is not None:
+        z_far = min(z_far, z_near + float(travel))
     if z_near >= z_far:
         return _no_contact()
 
-    swept = project(mesh, _faces_in_slab(mesh, o, frame, pad, z_near, z_far), o, frame)
-    touch = first_touch(swept, pad, z_near)
+    touch, pressed = _place(mesh, o, frame, pad, z_near, z_far, h_max)
     if touch is None:
         return _no_contact()
 
-    pressed = project(mesh, _faces_in_slab(mesh, o, frame, pad, touch, touch + h_max), o, frame)
     pieces, counts, parent = clip_to_pad(pressed.triangles, pad)
     pieces, counts, parent = _visible(mesh, pressed, pieces, counts, parent, touch + h_max)
     if len(parent) == 0:
@@ -145,6 +149,28 @@ def press_pad(
         n_faces=len(faces),
         n_regions=n_regions,
     )
+
+
+def _place(mesh, origin, frame, pad, z_near, z_far, h_max):
+    """First-touch depth, and the facing faces that the pad pressed ``h_max`` may reach.
+
+    The distance from the pad at its start to the mesh bounds the free travel from below
+    (a surface point in the pad's prism at depth ``z`` is within ``z - z_near`` of it), so
+    the search starts there and looks through thin slabs, widening them, instead of
+    collecting every face of the pad's whole swept prism.
+    """
+    z_lo = z_near + mesh.bvh.distance_to_box(*_box(origin, frame, pad, z_near - 1e-9, z_near))
+    width = 1.5 * h_max
+    while z_lo < z_far:
+        z_hi = min(z_lo + width, z_far)
+        found = project(mesh, mesh.bvh.faces_in_box(*_box(origin, frame, pad, z_lo, z_hi)), origin, frame)
+        touch = first_touch(found, pad, z_near)
+        if touch is not None:
+            if touch + h_max > z_hi:
+                found = project(mesh, mesh.bvh.faces_in_box(*_box(origin, frame, pad, touch, touch + h_max)), origin, frame)
+            return touch, found
+        z_lo, width = z_hi, 4.0 * width
+    return None, None
 
 
 def project(mesh: PreparedMesh, faces, origin, frame) -> Projected:
@@ -308,12 +334,13 @@ def _integrals(pressed: Projected, pieces, counts, parent, touch, depth, full=Fa
     return float(area_.sum()), total, cop, torsion / total, faces
 
 
-def _faces_in_slab(mesh, origin, frame, pad, z0, z1):
+def _box(origin, frame, pad, z0, z1):
+    """Centre, rotation and half extents of the box over the pad's bounds from z0 to z1."""
     lo, hi = pad.bounds
     mid = (lo + hi) / 2.0
     centre = origin + frame[1] * mid[0] + frame[2] * mid[1] + frame[0] * (z0 + z1) / 2.0
     half = np.array([(hi[0] - lo[0]) / 2.0, (hi[1] - lo[1]) / 2.0, (z1 - z0) / 2.0]) + QUERY_SLACK
-    return mesh.bvh.faces_in_box(centre, frame[[1, 2, 0]].T, half)
+    return centre, frame[[1, 2, 0]].T, half
 
 
 def _stack(parts):
