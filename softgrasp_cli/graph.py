@@ -82,15 +82,25 @@ def face_adjacency_csr(half: HalfEdges, n_faces: int) -> tuple[np.ndarray, np.nd
     -------
     indptr : (n_faces + 1,) int
     indices : (k,) int
-        Neighbours of face ``f`` are ``indices[indptr[f]:indptr[f + 1]]``, sorted.
+        Neighbours of face ``f`` are ``indices[indptr[f]:indptr[f + 1]]``, sorted; a face
+        sharing two edges with another lists it once.
     """
     pairs = np.concatenate([half.pairs // 3, half.extra])
     pairs = pairs[pairs[:, 0] != pairs[:, 1]]
-    key = np.unique(np.concatenate([pairs[:, 0] * n_faces + pairs[:, 1], pairs[:, 1] * n_faces + pairs[:, 0]]))
+    key = np.concatenate([pairs[:, 0] * n_faces + pairs[:, 1], pairs[:, 1] * n_faces + pairs[:, 0]])
+    key.sort()
+    key = key[np.r_[True, key[1:] != key[:-1]]]
     rows, cols = np.divmod(key, n_faces)
     indptr = np.zeros(n_faces + 1, dtype=np.int64)
     np.cumsum(np.bincount(rows, minlength=n_faces), out=indptr[1:])
     return indptr, cols
+
+
+def components(indptr, indices) -> np.ndarray:
+    """Connected component label of every face, (m,) int."""
+    n = len(indptr) - 1
+    graph = csr_matrix((np.ones(len(indices), dtype=np.int8), indices, indptr), shape=(n, n))
+    return connected_components(graph, directed=False)[1]
 
 
 def consistent_winding(faces, half: HalfEdges) -> np.ndarray:

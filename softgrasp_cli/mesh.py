@@ -126,35 +126,51 @@ def prepare_mesh(mesh: trimesh.Trimesh, name: str = "<memory>") -> PreparedMesh:
 
     tm = trimesh.Trimesh(vertices, faces, process=False)
     tm.merge_vertices(merge_tex=True, merge_norm=True)
-    tm.update_faces(tm.area_faces > 0.0)
-    tm.remove_unreferenced_vertices()
-    if len(tm.faces) == 0:
+    vertices, faces = np.asarray(tm.vertices, dtype=np.float64), np.asarray(tm.faces, dtype=np.int64)
+    faces = faces[_doubled_areas(vertices, faces) > 0.0]
+    if len(faces) == 0:
         raise MeshError(name, "mesh has no face of non-zero area")
+    used = np.zeros(len(vertices), dtype=bool)
+    used[faces] = True
+    if not used.all():
+        remap = np.cumsum(used) - 1
+        vertices, faces = vertices[used], remap[faces]
 
-    half = graph.half_edges(tm.faces)
-    adjacency = graph.face_adjacency_csr(half, len(tm.faces))
-    faces = graph.consistent_winding(tm.faces, half)
-    faces = _outward(tm.vertices, faces, adjacency)
-    tm = trimesh.Trimesh(tm.vertices, faces, process=False)
+    half = graph.half_edges(faces)
+    adjacency = graph.face_adjacency_csr(half, len(faces))
+    labels = graph.components(*adjacency)
+    faces = graph.consistent_winding(faces, half)
+    cross, signed = _crosses(vertices, faces)
+    # each component is flipped when it encloses a negative volume: outward normals
+    flip = np.bincount(labels, signed) < 0.0
+    if flip.any():
+        faces = faces.copy()
+        faces[flip[labels]] = faces[flip[labels]][:, ::-1]
+        cross[flip[labels]] *= -1.0
+        signed[flip[labels]] *= -1.0
+    doubled = np.linalg.norm(cross, axis=1)
+    normals = cross / doubled[:, None]
+    areas = doubled / 2.0
 
     warnings = []
-    watertight = bool(half.n_border == 0 and len(half.extra) == 0 and tm.is_watertight)
-    if watertight and tm.volume > 0:
-        volume = float(tm.volume)
-        com = np.asarray(tm.center_mass, dtype=np.float64)
+    watertight = bool(half.n_border == 0 and len(half.extra) == 0 and graph.half_edges(faces).consistent.all())
+    volume = float(signed.sum() / 6.0)
+    if watertight and volume > 0.0:
+        tri = vertices[faces]
+        com = ((tri.sum(axis=1) / 4.0) * signed[:, None]).sum(axis=0) / (6.0 * volume)
     else:
         volume = float("nan")
-        com = np.asarray(tm.triangles_center.T @ tm.area_faces / tm.area.sum())
+        com = (vertices[faces].mean(axis=1) * areas[:, None]).sum(axis=0) / areas.sum()
         warnings.append("mesh is not watertight: centre of mass taken as the area-weighted surface centroid")
-    lo, hi = tm.bounds
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
     return PreparedMesh(
         name=name,
-        vertices=_frozen(tm.vertices),
+        vertices=_frozen(vertices),
         faces=_frozen(faces),
-        face_normals=_frozen(tm.face_normals),
-        face_areas=_frozen(tm.area_faces),
+        face_normals=_frozen(normals),
+        face_areas=_frozen(areas),
         adjacency=(_frozen(adjacency[0]), _frozen(adjacency[1])),
-        bvh=MeshBVH(tm.vertices, faces),
+        bvh=MeshBVH(vertices, faces),
         watertight=watertight,
         volume=volume,
         center_of_mass=_frozen(com),
@@ -164,19 +180,15 @@ def prepare_mesh(mesh: trimesh.Trimesh, name: str = "<memory>") -> PreparedMesh:
     )
 
 
-def _outward(vertices, faces, adjacency) -> np.ndarray:
-    """Flip each connected component whose signed enclosed volume is negative."""
-    labels = graph.regions(*adjacency, np.arange(len(faces)))
-    tri = vertices[faces]
-    # signed volume of each face's tetrahedron with the component's centroid
-    counts = np.bincount(labels)
-    centroid = np.stack([np.bincount(labels, tri[:, :, k].mean(axis=1)) for k in range(3)], axis=1) / counts[:, None]
-    rel = tri - centroid[labels][:, None, :]
-    signed = np.einsum("ij,ij->i", rel[:, 0], np.cross(rel[:, 1], rel[:, 2]))
-    flip = np.bincount(labels, signed) < 0
-    faces = faces.copy()
-    faces[flip[labels]] = faces[flip[labels]][:, ::-1]
-    return faces
+def _doubled_areas(vertices, faces) -> np.ndarray:
+    return np.linalg.norm(_crosses(vertices, faces)[0], axis=1)
+
+
+def _crosses(vertices, faces):
+    """Edge cross products (m, 3) and six times each face's signed tetra volume (m,)."""
+    a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
+    cross = np.cross(b - a, c - a)
+    return cross, np.einsum("ij,ij->i", a, np.cross(b, c))
 
 
 def _frozen(array) -> np.ndarray:
