@@ -15,6 +15,11 @@ except ImportError as exc:  # pragma: no cover - a declared dependency
     raise ImportError("softgrasp needs python-fcl: pip install python-fcl") from exc
 
 
+#: Direction of the inside test's ray: unit, along no axis, diagonal or simple ratio.
+_RAY = np.array([0.5773502691896258, 0.5773502691896258, 0.5773502691896258]) + np.array([0.0123, -0.0271, 0.0059])
+_RAY = _RAY / np.linalg.norm(_RAY)
+
+
 class MeshBVH:
     """An FCL BVH of a triangle mesh, built once and queried by every candidate.
 
@@ -24,7 +29,7 @@ class MeshBVH:
     faces : (m, 3) int
     """
 
-    __slots__ = ("_model", "_object", "n_faces")
+    __slots__ = ("_model", "_object", "n_faces", "_triangles", "_reach")
 
     def __init__(self, vertices, faces):
         vertices = np.ascontiguousarray(vertices, dtype=np.float64)
@@ -36,6 +41,9 @@ class MeshBVH:
         self._model = model
         self._object = fcl.CollisionObject(model, fcl.Transform())
         self.n_faces = len(faces)
+        self._triangles = vertices[faces]
+        lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+        self._reach = (lo, hi)
 
     def faces_in_box(self, center, rotation, half_extents) -> np.ndarray:
         """Faces that intersect a solid box (touching or inside it).
@@ -65,9 +73,44 @@ class MeshBVH:
         distance = fcl.distance(self._object, box, fcl.DistanceRequest(enable_nearest_points=False), result)
         return max(float(distance), 0.0)
 
+    def contains(self, point) -> bool:
+        """Whether a point lies inside a closed mesh, by the parity of ray crossings.
+
+        The ray leaves along a fixed direction of no symmetry, so that it meets edges and
+        vertices of ordinary meshes with probability zero.
+        """
+        point = np.asarray(point, dtype=np.float64)
+        lo, hi = self._reach
+        if np.any(point < lo) or np.any(point > hi):
+            return False
+        length = float(np.linalg.norm(hi - lo)) * 1.01 + 1e-9
+        basis = np.linalg.qr(np.column_stack([_RAY, [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]]))[0]
+        basis[:, 0] *= np.sign(basis[:, 0] @ _RAY)
+        if np.linalg.det(basis) < 0:
+            basis[:, 2] *= -1.0
+        faces = self.faces_in_box(point + _RAY * length / 2.0, basis, [length / 2.0, 1e-9, 1e-9])
+        tri = self._triangles[faces]
+        e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+        p = np.cross(_RAY, e2)
+        det = np.einsum("ij,ij->i", e1, p)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / det
+            s = point - tri[:, 0]
+            u = np.einsum("ij,ij->i", s, p) * inv
+            q = np.cross(s, e1)
+            v = (q @ _RAY) * inv
+            t = np.einsum("ij,ij->i", e2, q) * inv
+        hits = (det != 0) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
+        return bool(np.count_nonzero(hits) % 2)
+
     def collides_with(self, other: "MeshBVH", other2self) -> bool:
-        """Whether another mesh, placed by a (4, 4) transform into this mesh's frame, intersects it."""
+        """Whether another closed mesh, placed by a (4, 4) transform into this mesh's frame,
+        intersects it or lies wholly inside it."""
         other2self = np.asarray(other2self, dtype=np.float64)
         placed = fcl.CollisionObject(other._model, fcl.Transform(other2self[:3, :3], other2self[:3, 3]))
         request = fcl.CollisionRequest(num_max_contacts=1, enable_contact=False)
-        return fcl.collide(self._object, placed, request, fcl.CollisionResult()) > 0
+        if fcl.collide(self._object, placed, request, fcl.CollisionResult()) > 0:
+            return True
+        # no surfaces cross: the other is wholly inside, wholly outside, or contains this
+        corner = other2self[:3, :3] @ other._triangles[0, 0] + other2self[:3, 3]
+        return self.contains(corner)
