@@ -4,9 +4,10 @@
 #: (axis-aligned boxes) project to zero area and must not be clipped at all.
 FACING = 1e-9
 
-#: Relative slack on unit vectors given in input files (normals, quaternions): YAML with six
-#: printed digits is still accepted, anything further off is a mistake.
-UNIT = 1e-6
+#: Slack on the length of unit vectors given in input files (normals, quaternions); they are
+#: normalised within it. Four printed digits (0.7071, 0.7071, 0) are accepted; a vector
+#: further off is a mistake and rejected.
+UNIT = 1e-4
 
 #: Vertices closer than this (metres) are merged when a mesh is prepared; below any scanner's
 #: resolution, above float64 noise on coordinates of order 1 m.

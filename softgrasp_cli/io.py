@@ -1,0 +1,498 @@
+"""Output records (``records.GraspRecord``) -> CSV, JSON or JSON Lines text.
+
+Data form: one ``GraspRecord`` per candidate in, one row / object / line per record out,
+in the order written. JSON values are plain (numpy scalars and arrays, enums and tuples
+become numbers, strings and lists; a non-finite float becomes null, JSON having no NaN).
+CSV floats are written with ``repr`` so they read back exactly; an empty cell is None.
+
+Whole files (CSV, JSON) given as a path are written atomically: into a temporary file in
+the same folder, fsync'ed, then renamed over the target, so an interrupted run leaves the
+old file or none, never half of one. JSON Lines is written and flushed record by record
+(so that ``--resume`` can continue it); to stdout every format streams.
+"""
+
+from __future__ import annotations
+
+import csv
+import enum
+import functools
+import json
+import math
+import os
+import secrets
+import sys
+from dataclasses import fields, is_dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .records import FingerRecord, GraspRecord
+
+__all__ = ["FORMATS", "CSV_COLUMNS", "FINGER_COLUMNS", "to_jsonable", "record_to_dict",
+           "csv_header", "csv_row", "format_from_path", "open_writer", "RecordWriter",
+           "read_jsonl_ids"]
+
+#: Output formats and the file suffixes that select them.
+FORMATS = {"csv": (".csv",), "json": (".json",), "jsonl": (".jsonl", ".ndjson")}
+
+#: Fixed CSV columns, before the per-finger ones.
+CSV_COLUMNS = ("id", "status", "q", "q_lower", "q_upper", "mg", "stable", "margin",
+               "worst_gravity_x", "worst_gravity_y", "worst_gravity_z", "reason", "error",
+               "warnings")
+
+#: Per-finger CSV columns; finger ``k`` (1-based) adds ``<name>_k`` for each.
+FINGER_COLUMNS = ("e_n", "contact_area", "force", "cop_x", "cop_y", "cop_z", "depth")
+
+#: How the ``warnings`` tuple is joined in one CSV cell.
+WARNINGS_SEPARATOR = "; "
+
+
+# --------------------------------------------------------------------------------------
+# Plain values
+
+
+@functools.singledispatch
+def to_jsonable(value):
+    """Convert a value to plain JSON data (dict, list, str, int, float, bool, None).
+
+    Dataclasses become dicts of their fields; numpy scalars and arrays, enums, tuples and
+    sets are converted; a NaN or infinite float becomes None.
+
+    Raises
+    ------
+    TypeError
+        For a value with no JSON form.
+    """
+    if is_dataclass(value) and not isinstance(value, type):
+        return {f.name: to_jsonable(getattr(value, f.name)) for f in fields(value)}
+    raise TypeError(f"cannot convert {type(value).__name__} to JSON: {value!r}")
+
+
+@to_jsonable.register(type(None))
+def _(value):
+    return None
+
+
+@to_jsonable.register(bool)
+def _(value):
+    return bool(value)
+
+
+@to_jsonable.register(int)
+def _(value):
+    if isinstance(value, enum.Enum):
+        return to_jsonable(value.value)
+    return int(value)
+
+
+@to_jsonable.register(float)
+def _(value):
+    value = float(value)  # np.float64 is a float subclass
+    return value if math.isfinite(value) else None
+
+
+@to_jsonable.register(str)
+def _(value):
+    if isinstance(value, enum.Enum):  # str-valued enums such as records.Status
+        return to_jsonable(value.value)
+    return str(value)
+
+
+@to_jsonable.register(enum.Enum)
+def _(value):
+    return to_jsonable(value.value)
+
+
+@to_jsonable.register(np.generic)
+def _(value):
+    return to_jsonable(value.item())
+
+
+@to_jsonable.register(np.ndarray)
+def _(value):
+    return to_jsonable(value.tolist())
+
+
+@to_jsonable.register(list)
+@to_jsonable.register(tuple)
+def _(value):
+    return [to_jsonable(v) for v in value]
+
+
+@to_jsonable.register(set)
+@to_jsonable.register(frozenset)
+def _(value):
+    return [to_jsonable(v) for v in sorted(value)]
+
+
+@to_jsonable.register(dict)
+def _(value):
+    return {str(k): to_jsonable(v) for k, v in value.items()}
+
+
+@to_jsonable.register(Path)
+def _(value):
+    return str(value)
+
+
+def record_to_dict(rec: GraspRecord) -> dict:
+    """The JSON form of one record: its fields in order, ``fingers`` a list of dicts.
+
+    Parameters
+    ----------
+    rec : GraspRecord
+
+    Returns
+    -------
+    record : dict
+        Plain JSON data, e.g. ``{"id": "g001", "status": "ok", "q": 11.3, ...,
+        "fingers": [{"e_n": ..., "contact_area": ..., "force": ..., "cop": [x, y, z],
+        "depth": ...}], ..., "warnings": []}``.
+    """
+    if not isinstance(rec, GraspRecord):
+        raise TypeError(f"expected a GraspRecord, got {type(rec).__name__}")
+    return to_jsonable(rec)
+
+
+# --------------------------------------------------------------------------------------
+# CSV rows
+
+
+def csv_header(n_fingers: int) -> list:
+    """Column names: ``CSV_COLUMNS``, then ``FINGER_COLUMNS`` for fingers 1..n_fingers."""
+    return list(CSV_COLUMNS) + [f"{name}_{k}" for k in range(1, n_fingers + 1)
+                                for name in FINGER_COLUMNS]
+
+
+def _cell(value) -> str:
+    value = to_jsonable(value)
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def _finger_cells(finger: FingerRecord | None) -> list:
+    if finger is None:
+        return [""] * len(FINGER_COLUMNS)
+    cop = finger.cop if finger.cop is not None else (None, None, None)
+    return [_cell(v) for v in (finger.e_n, finger.contact_area, finger.force, *cop,
+                               finger.depth)]
+
+
+def csv_row(rec: GraspRecord, n_fingers: int) -> list:
+    """One record as CSV cells matching ``csv_header(n_fingers)``.
+
+    Raises
+    ------
+    ValueError
+        When the record has more than ``n_fingers`` fingers.
+    """
+    if len(rec.fingers) > n_fingers:
+        raise ValueError(f"record {rec.id!r} has {len(rec.fingers)} fingers, more than the "
+                         f"{n_fingers} finger columns of this CSV")
+    gravity = rec.worst_gravity if rec.worst_gravity is not None else (None, None, None)
+    warnings = WARNINGS_SEPARATOR.join(rec.warnings) if rec.warnings else None
+    cells = [_cell(v) for v in (rec.id, rec.status, rec.q, rec.q_lower, rec.q_upper, rec.mg,
+                                rec.stable, rec.margin, *gravity, rec.reason, rec.error,
+                                warnings)]
+    for k in range(n_fingers):
+        cells.extend(_finger_cells(rec.fingers[k] if k < len(rec.fingers) else None))
+    return cells
+
+
+# --------------------------------------------------------------------------------------
+# Writers
+
+
+def format_from_path(path_or_dash, fmt: str | None = None) -> str:
+    """The output format: ``fmt`` when given, else from the suffix; ``-`` means CSV.
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``fmt`` or a suffix that names no format.
+    """
+    if fmt is not None:
+        fmt = fmt.lower()
+        if fmt not in FORMATS:
+            raise ValueError(f"unknown output format {fmt!r}; use one of "
+                             f"{', '.join(FORMATS)}")
+        return fmt
+    if str(path_or_dash) == "-":
+        return "csv"
+    suffix = Path(path_or_dash).suffix.lower()
+    for name, suffixes in FORMATS.items():
+        if suffix in suffixes:
+            return name
+    raise ValueError(f"cannot tell the output format from {str(path_or_dash)!r}; name the "
+                     f"file .csv, .json, .jsonl or .ndjson, or give --format "
+                     f"{'|'.join(FORMATS)}")
+
+
+class _AtomicFile:
+    """A text file written under a temporary name in the target's folder and renamed over
+    the target on ``commit``; ``discard`` removes it."""
+
+    def __init__(self, target: Path):
+        self.target = target
+        folder = target.parent
+        while True:
+            tmp = folder / f".{target.name}.{secrets.token_hex(6)}.tmp"
+            try:  # 0o666 & ~umask, like an ordinary new file
+                fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+                break
+            except FileExistsError:
+                continue
+        self.tmp = tmp
+        self.file = os.fdopen(fd, "w", encoding="utf-8", newline="")
+
+    def commit(self) -> None:
+        self.file.flush()
+        os.fsync(self.file.fileno())
+        self.file.close()
+        os.replace(self.tmp, self.target)
+        try:  # make the rename itself durable
+            dir_fd = os.open(self.target.parent, os.O_RDONLY)
+        except OSError:
+            return
+        try:
+            os.fsync(dir_fd)
+        except OSError:
+            pass
+        finally:
+            os.close(dir_fd)
+
+    def discard(self) -> None:
+        try:
+            self.file.close()
+        finally:
+            try:
+                os.unlink(self.tmp)
+            except FileNotFoundError:
+                pass
+
+
+def _truncate_partial_line(path: Path) -> None:
+    """Cut a JSON Lines file after its last newline (drop a line cut short by a kill)."""
+    with open(path, "rb+") as f:
+        size = f.seek(0, os.SEEK_END)
+        if size == 0:
+            return
+        f.seek(size - 1)
+        if f.read(1) == b"\n":
+            return
+        pos = size
+        block = 65536
+        while pos > 0:
+            start = max(0, pos - block)
+            f.seek(start)
+            chunk = f.read(pos - start)
+            i = chunk.rfind(b"\n")
+            if i >= 0:
+                f.truncate(start + i + 1)
+                return
+            pos = start
+        f.truncate(0)
+
+
+class RecordWriter:
+    """Writes records in one format to a stream or a file; use ``open_writer``.
+
+    Use as a context manager: on a normal exit the output is completed (and, for an atomic
+    file, renamed into place); when the block raises, an atomic file is discarded and the
+    target left as it was.
+    """
+
+    def __init__(self, fmt: str, stream, *, atomic: _AtomicFile | None = None,
+                 own_stream: bool = False, n_fingers: int | None = None,
+                 flush_each: bool = False):
+        self.format = fmt
+        self._stream = stream
+        self._atomic = atomic
+        self._own = own_stream
+        self._n_fingers = n_fingers
+        self._flush_each = flush_each
+        self._buffer: list | None = None
+        self._csv = None
+        self._count = 0
+        self._closed = False
+        if fmt == "csv":
+            self._csv = csv.writer(stream, lineterminator="\n")
+            if n_fingers is None:
+                self._buffer = []  # finger count unknown: rows wait for close()
+            else:
+                self._csv.writerow(csv_header(n_fingers))
+        elif fmt == "json":
+            stream.write("[")
+
+    @property
+    def count(self) -> int:
+        """Records written so far."""
+        return self._count
+
+    def write(self, record: GraspRecord) -> None:
+        """Write one record."""
+        if self._closed:
+            raise ValueError("write to a closed RecordWriter")
+        if self.format == "csv":
+            if self._buffer is not None:
+                self._buffer.append(record)
+            else:
+                self._csv.writerow(csv_row(record, self._n_fingers))
+        else:
+            text = json.dumps(record_to_dict(record), allow_nan=False)
+            if self.format == "json":
+                self._stream.write(("\n" if self._count == 0 else ",\n") + text)
+            else:
+                self._stream.write(text + "\n")
+        self._count += 1
+        if self._flush_each:
+            self._stream.flush()
+
+    def write_all(self, records) -> int:
+        """Write every record of an iterable; return how many."""
+        n = 0
+        for rec in records:
+            self.write(rec)
+            n += 1
+        return n
+
+    def close(self) -> None:
+        """Finish the output (CSV header and rows, JSON's closing bracket) and commit it."""
+        if self._closed:
+            return
+        if self._buffer is not None:
+            n = max((len(r.fingers) for r in self._buffer), default=0)
+            self._csv.writerow(csv_header(n))
+            for rec in self._buffer:
+                self._csv.writerow(csv_row(rec, n))
+            self._buffer = None
+        if self.format == "json":
+            self._stream.write("\n]\n" if self._count else "]\n")
+        self._closed = True
+        if self._atomic is not None:
+            self._atomic.commit()
+        elif self._own:
+            self._stream.close()
+        else:
+            self._stream.flush()
+
+    def abort(self) -> None:
+        """Stop without completing: an atomic file is discarded, a stream is flushed."""
+        if self._closed:
+            return
+        self._closed = True
+        if self._atomic is not None:
+            self._atomic.discard()
+        elif self._own:
+            self._stream.close()
+        else:
+            try:
+                self._stream.flush()
+            except (OSError, ValueError):
+                pass
+
+    def __enter__(self) -> "RecordWriter":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+
+def open_writer(path_or_dash, fmt: str | None = None, *, n_fingers: int | None = None,
+                append: bool = False, stdout=None) -> RecordWriter:
+    """Open a record writer.
+
+    Parameters
+    ----------
+    path_or_dash : str or Path
+        Output file, or ``-`` for standard output.
+    fmt : {'csv', 'json', 'jsonl'}, optional
+        Default from the suffix (``.csv``, ``.json``, ``.jsonl``/``.ndjson``); CSV for ``-``.
+    n_fingers : int, optional
+        CSV only: the number of finger column groups. Given, rows are written as they come;
+        omitted, they are held until ``close`` and the largest finger count is used.
+    append : bool
+        JSON Lines to a file only: continue an existing file (``--resume``); a last line cut
+        short is dropped first.
+    stdout : text stream, optional
+        Used for ``-``; default ``sys.stdout``.
+
+    Returns
+    -------
+    RecordWriter
+        A context manager with ``.write(record)``.
+
+    Raises
+    ------
+    ValueError
+        Unknown format, or ``append`` with a format other than JSON Lines.
+    """
+    fmt = format_from_path(path_or_dash, fmt)
+    if n_fingers is not None and n_fingers < 0:
+        raise ValueError(f"n_fingers must be >= 0, got {n_fingers}")
+    if append and fmt != "jsonl":
+        raise ValueError(f"only JSON Lines output can be appended to, not {fmt}")
+    if str(path_or_dash) == "-":
+        stream = sys.stdout if stdout is None else stdout
+        return RecordWriter(fmt, stream, n_fingers=n_fingers, flush_each=fmt == "jsonl")
+    path = Path(path_or_dash)
+    if fmt == "jsonl":
+        if append and path.exists():
+            _truncate_partial_line(path)
+        stream = open(path, "a" if append else "w", encoding="utf-8", newline="")
+        return RecordWriter(fmt, stream, own_stream=True, flush_each=True)
+    atomic = _AtomicFile(path)
+    try:
+        return RecordWriter(fmt, atomic.file, atomic=atomic, n_fingers=n_fingers)
+    except BaseException:
+        atomic.discard()
+        raise
+
+
+def read_jsonl_ids(path) -> set:
+    """The ids of the records in a JSON Lines file (for ``--resume``).
+
+    A last line without its newline (a run killed while writing it) is ignored. A missing
+    file has no ids.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    ids : set of str
+
+    Raises
+    ------
+    ValueError
+        When a complete line is not a JSON object with an ``id``.
+    """
+    path = Path(path)
+    ids: set = set()
+    try:
+        f = open(path, "rb")
+    except FileNotFoundError:
+        return ids
+    with f:
+        for number, line in enumerate(f, start=1):
+            if not line.endswith(b"\n"):
+                break  # cut short: that record was not finished
+            if not line.strip():
+                continue
+            try:
+                obj = json.loads(line)
+            except ValueError:
+                raise ValueError(f"{path}: line {number}: not valid JSON") from None
+            if not isinstance(obj, dict) or "id" not in obj:
+                raise ValueError(f"{path}: line {number}: not a record with an 'id'")
+            ids.add(str(obj["id"]))
+    return ids
