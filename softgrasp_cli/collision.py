@@ -74,7 +74,11 @@ class MeshBVH:
         return max(float(distance), 0.0)
 
     def contains(self, point) -> bool:
-        """Whether a point lies inside a closed mesh, by the parity of ray crossings.
+        """Whether a point lies inside a closed mesh, by the parity of ray crossings."""
+        return bool(len(self.ray_faces(point)) % 2)
+
+    def ray_faces(self, point) -> np.ndarray:
+        """Faces crossed by a ray from ``point``, (k,) int.
 
         The ray leaves along a fixed direction of no symmetry, so that it meets edges and
         vertices of ordinary meshes with probability zero.
@@ -82,7 +86,7 @@ class MeshBVH:
         point = np.asarray(point, dtype=np.float64)
         lo, hi = self._reach
         if np.any(point < lo) or np.any(point > hi):
-            return False
+            return np.zeros(0, dtype=np.int64)
         length = float(np.linalg.norm(hi - lo)) * 1.01 + 1e-9
         basis = np.linalg.qr(np.column_stack([_RAY, [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]]))[0]
         basis[:, 0] *= np.sign(basis[:, 0] @ _RAY)
@@ -101,7 +105,7 @@ class MeshBVH:
             v = (q @ _RAY) * inv
             t = np.einsum("ij,ij->i", e2, q) * inv
         hits = (det != 0) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
-        return bool(np.count_nonzero(hits) % 2)
+        return faces[hits]
 
     def collides_with(self, other: "MeshBVH", other2self) -> bool:
         """Whether another closed mesh, placed by a (4, 4) transform into this mesh's frame,
@@ -111,6 +115,7 @@ class MeshBVH:
         request = fcl.CollisionRequest(num_max_contacts=1, enable_contact=False)
         if fcl.collide(self._object, placed, request, fcl.CollisionResult()) > 0:
             return True
-        # no surfaces cross: the other is wholly inside, wholly outside, or contains this
+        # no surfaces cross: one wholly inside the other, or apart
         corner = other2self[:3, :3] @ other._triangles[0, 0] + other2self[:3, 3]
-        return self.contains(corner)
+        mine = other2self[:3, :3].T @ (self._triangles[0, 0] - other2self[:3, 3])
+        return self.contains(corner) or other.contains(mine)

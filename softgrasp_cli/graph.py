@@ -89,7 +89,7 @@ def face_adjacency_csr(half: HalfEdges, n_faces: int) -> tuple[np.ndarray, np.nd
     pairs = pairs[pairs[:, 0] != pairs[:, 1]]
     key = np.concatenate([pairs[:, 0] * n_faces + pairs[:, 1], pairs[:, 1] * n_faces + pairs[:, 0]])
     key.sort()
-    key = key[np.r_[True, key[1:] != key[:-1]]]
+    key = key[np.r_[True, key[1:] != key[:-1]]] if len(key) else key
     rows, cols = np.divmod(key, n_faces)
     indptr = np.zeros(n_faces + 1, dtype=np.int64)
     np.cumsum(np.bincount(rows, minlength=n_faces), out=indptr[1:])
@@ -128,6 +128,12 @@ def consistent_winding(faces, half: HalfEdges) -> np.ndarray:
     fa, fb = half.pairs[:, 0] // 3, half.pairs[:, 1] // 3
     keep = fa != fb
     fa, fb, flip = fa[keep], fb[keep], (~half.consistent[keep]).astype(np.int8)
+    # faces sharing several edges: one entry per face pair, flipped if any twin says so
+    lo, hi = np.minimum(fa, fb), np.maximum(fa, fb)
+    pair_key, inverse = np.unique(lo * m + hi, return_inverse=True)
+    merged = np.zeros(len(pair_key), dtype=np.int8)
+    np.maximum.at(merged, inverse, flip)
+    fa, fb, flip = pair_key // m, pair_key % m, merged
     # a virtual root (index m) joined to one face per component makes one BFS reach all
     n_comp, labels = connected_components(
         coo_matrix((np.ones(len(fa)), (fa, fb)), shape=(m, m)), directed=False
@@ -138,8 +144,6 @@ def consistent_winding(faces, half: HalfEdges) -> np.ndarray:
     # stored as flip + 1 so that consistent pairs stay explicit entries
     data = np.concatenate([flip, flip, np.zeros(2 * n_comp, np.int8)]).astype(np.float64) + 1.0
     graph = csr_matrix((data, (rows, cols)), shape=(m + 1, m + 1))
-    graph.sum_duplicates()
-    graph.data = np.minimum(graph.data, 2.0)  # duplicate twins between two faces
     order, pred = breadth_first_order(graph, m, directed=False, return_predecessors=True)
     pred = pred.copy()
     pred[m] = m

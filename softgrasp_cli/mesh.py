@@ -95,7 +95,10 @@ def load_mesh(path, units: str = "m") -> PreparedMesh:
     if not path.is_file():
         raise MeshError(path, "no such file")
     try:
-        loaded = trimesh.load(path, force="mesh", process=False)
+        # materials and textures are not needed, and would need optional image packages
+        loaded = trimesh.load(path, force="mesh", process=False, skip_materials=True)
+    except ImportError as exc:
+        raise MeshError(path, f"cannot read mesh: not a valid mesh file, or one that needs an optional package ({exc})") from exc
     except Exception as exc:  # trimesh raises many types for bad files
         raise MeshError(path, f"cannot read mesh: {exc}") from exc
     if not isinstance(loaded, trimesh.Trimesh):
@@ -140,14 +143,12 @@ def prepare_mesh(mesh: trimesh.Trimesh, name: str = "<memory>") -> PreparedMesh:
     adjacency = graph.face_adjacency_csr(half, len(faces))
     labels = graph.components(*adjacency)
     faces = graph.consistent_winding(faces, half)
-    cross, signed = _crosses(vertices, faces)
-    # each component is flipped when it encloses a negative volume: outward normals
-    flip = np.bincount(labels, signed) < 0.0
+    bvh = MeshBVH(vertices, faces)
+    flip = _inward(vertices, faces, labels, bvh)
     if flip.any():
         faces = faces.copy()
-        faces[flip[labels]] = faces[flip[labels]][:, ::-1]
-        cross[flip[labels]] *= -1.0
-        signed[flip[labels]] *= -1.0
+        faces[flip] = faces[flip][:, ::-1]
+    cross, signed = _crosses(vertices, faces)
     doubled = np.linalg.norm(cross, axis=1)
     normals = cross / doubled[:, None]
     areas = doubled / 2.0
@@ -170,7 +171,7 @@ def prepare_mesh(mesh: trimesh.Trimesh, name: str = "<memory>") -> PreparedMesh:
         face_normals=_frozen(normals),
         face_areas=_frozen(areas),
         adjacency=(_frozen(adjacency[0]), _frozen(adjacency[1])),
-        bvh=MeshBVH(vertices, faces),
+        bvh=bvh,
         watertight=watertight,
         volume=volume,
         center_of_mass=_frozen(com),
@@ -178,6 +179,30 @@ def prepare_mesh(mesh: trimesh.Trimesh, name: str = "<memory>") -> PreparedMesh:
         radius=float(np.linalg.norm(hi - lo) / 2.0),
         warnings=tuple(warnings),
     )
+
+
+def _inward(vertices, faces, labels, bvh) -> np.ndarray:
+    """Faces to flip so that every shell faces out of the material, (m,) bool.
+
+    A shell is turned to enclose positive volume, measured about its own centroid so that
+    an open shell (a scan with holes) does not depend on where the origin is; then a shell
+    lying inside an odd number of others is a cavity and is turned inward.
+    """
+    n_shells = int(labels.max()) + 1
+    counts = np.bincount(labels, minlength=n_shells)
+    centroid = np.stack([np.bincount(labels, vertices[faces[:, 0], k], n_shells) for k in range(3)], axis=1)
+    centroid /= counts[:, None]
+    ref = centroid[labels]
+    a, b, c = vertices[faces[:, 0]] - ref, vertices[faces[:, 1]] - ref, vertices[faces[:, 2]] - ref
+    signed = np.bincount(labels, np.einsum("ij,ij->i", a, np.cross(b, c)), n_shells)
+    flip_shell = signed < 0.0
+    if n_shells > 1:
+        first_face = np.unique(labels, return_index=True)[1]
+        for shell, face in enumerate(first_face):
+            crossed = bvh.ray_faces(vertices[faces[face, 0]] + 1e-9 * (centroid[shell] - vertices[faces[face, 0]]))
+            if np.count_nonzero(labels[crossed] != shell) % 2:
+                flip_shell[shell] = not flip_shell[shell]
+    return flip_shell[labels]
 
 
 def _doubled_areas(vertices, faces) -> np.ndarray:

@@ -25,7 +25,8 @@ def clip(polygons, counts, planes) -> tuple[np.ndarray, np.ndarray]:
 
     Returns
     -------
-    polygons : (N, C + 1, 2) float
+    polygons : (N, C', 2) float
+        ``C'`` is ``C + 1`` but for rounding on near-collinear rows.
     counts : (N,) int
     """
     n, cap, _ = polygons.shape
@@ -48,9 +49,12 @@ def clip(polygons, counts, planes) -> tuple[np.ndarray, np.ndarray]:
     keep = np.empty((n, 2 * cap), dtype=bool)
     keep[:, 0::2] = inside
     keep[:, 1::2] = cross
-    order = np.argsort(~keep, axis=1, kind="stable")[:, : cap + 1]
-    out = np.take_along_axis(points, order[..., None], axis=1)
     new_counts = keep.sum(axis=1)
+    # a convex row gains at most one vertex; near-collinear vertices that straddle the line
+    # in rounding can add more, so the width follows the data
+    width = max(int(new_counts.max()), 3)
+    order = np.argsort(~keep, axis=1, kind="stable")[:, :width]
+    out = np.take_along_axis(points, order[..., None], axis=1)
     new_counts[new_counts < 3] = 0
     return out, new_counts
 
@@ -106,4 +110,7 @@ def _edges(polygons, counts):
     live = slots[None, :] < counts[:, None]
     nxt = (slots[None, :] + 1) % np.maximum(counts, 1)[:, None]
     following = np.take_along_axis(polygons, nxt[..., None], axis=1)
+    # unused slots read as zeros, whatever they hold
+    polygons = np.where(live[..., None], polygons, 0.0)
+    following = np.where(live[..., None], following, 0.0)
     return polygons[..., 0], polygons[..., 1], following[..., 0], following[..., 1], live

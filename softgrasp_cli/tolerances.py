@@ -8,7 +8,3 @@ FACING = 1e-9
 #: normalised within it. Four printed digits (0.7071, 0.7071, 0) are accepted; a vector
 #: further off is a mistake and rejected.
 UNIT = 1e-4
-
-#: Vertices closer than this (metres) are merged when a mesh is prepared; below any scanner's
-#: resolution, above float64 noise on coordinates of order 1 m.
-MERGE = 1e-10

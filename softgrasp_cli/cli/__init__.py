@@ -1,0 +1,1 @@
+"""The ``softgrasp`` command line: parse, call the library, format."""

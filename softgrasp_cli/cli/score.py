@@ -1,0 +1,96 @@
+"""``softgrasp score``: candidate files in, one record per candidate out."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+
+from .. import io
+from ..config import InputError, load_job
+from ..pipeline import score_jobs
+from ..records import Status
+from . import options
+
+
+@click.command()
+@options.files
+@click.option("-o", "--output", default="-", show_default=True, type=click.Path(allow_dash=True),
+              help="Output file; the format follows its suffix (.csv, .json, .jsonl). '-' is stdout.")
+@click.option("--format", "fmt", type=click.Choice(["csv", "json", "jsonl"]),
+              help="Output format (default: from the suffix of -o, else csv).")
+@options.overrides
+@click.option("-w", "--workers", default=1, show_default=True, type=click.IntRange(min=1),
+              help="Worker processes; the output is the same for any number.")
+@click.option("--resume", is_flag=True,
+              help="Continue an interrupted JSON Lines run (-o FILE.jsonl): score only ids not yet in it.")
+@click.option("--overwrite", is_flag=True, help="Replace an existing output file.")
+@click.option("--fail-on", "fail_on", multiple=True, type=click.Choice(["unstable", "error"]),
+              help="Exit 1 when a candidate is unstable (not ok, or q <= mg) or has status error (repeatable).")
+@click.option("--progress/--no-progress", default=None,
+              help="Progress bar on stderr (default: when stderr is a terminal).")
+@click.pass_context
+def score(ctx, files, output, fmt, overrides, workers, resume, overwrite, fail_on, progress) -> None:
+    """Score every candidate of FILES (YAML or JSON; '-' reads stdin).
+
+    Records come in input order, one per candidate. Exit status: 0 done, 1 a --fail-on
+    condition was met, 2 bad usage or a whole file that cannot be read.
+
+    \b
+    Examples:
+      softgrasp score configs/examples/bottle.yaml
+      softgrasp score a.yaml b.yaml -o scores.jsonl --workers 2
+      cat candidates.yaml | softgrasp score - --format json | jq '.[].q'
+      softgrasp score bottle.yaml --set contact.press=force --set contact.stiffness=2e7
+      softgrasp score batch.yaml -o run.jsonl --resume
+      softgrasp score batch.yaml --fail-on unstable > /dev/null || echo "some grasp slips"
+    """
+    out_path = None if output == "-" else Path(output)
+    fmt = _format(output, fmt)
+    if resume and (out_path is None or fmt != "jsonl"):
+        raise click.BadParameter("--resume continues a JSON Lines file: give -o FILE.jsonl", param_hint="--resume")
+    if out_path is not None and out_path.exists() and not (resume or overwrite):
+        raise click.UsageError(f"{out_path} already exists. Use --overwrite to replace it, or --resume to continue it.")
+    try:
+        jobs = [load_job(f, overrides) for f in files]
+    except InputError as exc:
+        raise click.UsageError(str(exc)) from exc
+    done = frozenset(io.read_jsonl_ids(out_path)) if resume and out_path.exists() else frozenset()
+    total = sum(len(job.candidates) for job in jobs)
+    n_fingers = max((_finger_count(job) for job in jobs), default=0)
+    show = progress if progress is not None else sys.stderr.isatty()
+    if ctx.find_root().params.get("quiet"):
+        show = False
+
+    failed = set()
+    try:
+        with io.open_writer(output, fmt, n_fingers=n_fingers, append=resume) as writer:
+            records = score_jobs(jobs, workers=workers, skip=done)
+            with click.progressbar(length=total - len(done), label="scoring", file=sys.stderr,
+                                   hidden=not show) as bar:
+                for record in records:
+                    writer.write(record)
+                    bar.update(1)
+                    if record.status is Status.ERROR:
+                        failed.add("error")
+                    if not record.stable:
+                        failed.add("unstable")
+    except InputError as exc:
+        raise click.UsageError(str(exc)) from exc
+    if failed & set(fail_on):
+        ctx.exit(1)
+
+
+def _format(output, fmt):
+    try:
+        return io.format_from_path(output, fmt)
+    except ValueError as exc:
+        raise click.BadParameter(str(exc), param_hint="-o/--format") from exc
+
+
+def _finger_count(job) -> int:
+    counts = [len(c.contacts) for c in job.valid if c.contacts is not None]
+    if job.gripper.mapping is not None:
+        counts.append(len(job.gripper.mapping.get("fingers", ())))
+    return max(counts, default=0)
