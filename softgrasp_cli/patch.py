@@ -163,14 +163,20 @@ def _place(mesh, origin, frame, pad, z_near, z_far, h_max):
     width = 1.5 * h_max
     while z_lo < z_far:
         z_hi = min(z_lo + width, z_far)
-        found = project(mesh, mesh.bvh.faces_in_box(*_box(origin, frame, pad, z_lo, z_hi)), origin, frame)
+        found = _faces_in_slab(mesh, origin, frame, pad, z_lo, z_hi)
         touch = first_touch(found, pad, z_near)
-        if touch is not None:
+        # faces reaching into the slab elsewhere may touch deeper: only a touch inside counts
+        if touch is not None and touch <= z_hi:
             if touch + h_max > z_hi:
-                found = project(mesh, mesh.bvh.faces_in_box(*_box(origin, frame, pad, touch, touch + h_max)), origin, frame)
+                found = _faces_in_slab(mesh, origin, frame, pad, touch, touch + h_max)
             return touch, found
         z_lo, width = z_hi, 4.0 * width
     return None, None
+
+
+def _faces_in_slab(mesh, origin, frame, pad, z0, z1) -> Projected:
+    """Facing faces that meet the box over the pad's bounds from depth z0 to z1 (FCL)."""
+    return project(mesh, mesh.bvh.faces_in_box(*_box(origin, frame, pad, z0, z1)), origin, frame)
 
 
 def project(mesh: PreparedMesh, faces, origin, frame) -> Projected:

@@ -1,0 +1,1 @@
+"""Benchmarks of softgrasp (``make bench``); results go to ``benchmarks/results/``."""

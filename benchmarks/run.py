@@ -1,0 +1,167 @@
+"""``make bench``: mesh preparation, per-candidate times, throughput and peak memory.
+
+Every figure is the median of repeated runs (``time.perf_counter``). Results print as a
+table and are saved as JSON in ``benchmarks/results/latest.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks import meshes
+from softgrasp_cli import pads
+from softgrasp_cli.mesh import load_mesh
+from softgrasp_cli.patch import press_pad
+from softgrasp_cli.quality import grasp_quality
+
+RESULTS = Path(__file__).resolve().parent / "results"
+PAD = pads.rectangle(0.02, 0.03)
+H_MAX, MU, F_MAX = 0.001, 0.8, 15.0
+
+
+def median_time(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def per_candidate(mesh, grasps, repeats: int) -> dict:
+    """Median seconds per two-finger candidate: patches, Q, and both."""
+    def patches(g):
+        return [press_pad(mesh, p, n, PAD, H_MAX) for p, n in g]
+
+    def quality(ps, g):
+        return grasp_quality(np.array([p.cop for p in ps]), np.array([n for _, n in g]),
+                             np.array([p.e_n for p in ps]), mu=MU, f_max=F_MAX, center=mesh.center_of_mass)
+
+    done = [(g, patches(g)) for g in grasps]
+    done = [(g, ps) for g, ps in done if all(p.in_contact for p in ps)]
+    t_patch = [median_time(lambda g=g: patches(g), repeats) for g, _ in done]
+    t_q = [median_time(lambda g=g, ps=ps: quality(ps, g), repeats) for g, ps in done]
+    t_all = [median_time(lambda g=g: quality(patches(g), g), repeats) for g, _ in done]
+    faces = [sum(p.n_faces for p in ps) for _, ps in done]
+    return {
+        "candidates": len(done),
+        "patch_ms": 1e3 * statistics.median(t_patch),
+        "quality_ms": 1e3 * statistics.median(t_q),
+        "candidate_ms": 1e3 * statistics.median(t_all),
+        "candidates_per_s": 1.0 / statistics.median(t_all),
+        "patch_faces": statistics.median(faces),
+    }
+
+
+def peak_memory_mb(path: Path, grasps) -> float:
+    """Peak resident memory of a fresh process that prepares the mesh and scores grasps."""
+    code = (
+        "import resource, sys, numpy as np\n"
+        "from softgrasp_cli.mesh import load_mesh\nfrom softgrasp_cli.patch import press_pad\n"
+        "from softgrasp_cli import pads\n"
+        f"m = load_mesh({str(path)!r})\npad = pads.rectangle(0.02, 0.03)\n"
+        f"for g in {[[(list(map(float, p)), list(map(float, n))) for p, n in g] for g in grasps]!r}:\n"
+        "    [press_pad(m, p, n, pad, 0.001) for p, n in g]\n"
+        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def throughput(path: Path, grasps, workers: int, repeats: int) -> float:
+    """Candidates per second through the CLI pipeline (``score_jobs``), mesh preparation included."""
+    from softgrasp_cli.config import job_from_mapping
+    from softgrasp_cli.pipeline import score_jobs
+
+    mapping = {
+        "version": 1,
+        "object": {"mesh": str(path), "units": "m", "mass": 0.5},
+        "gripper": {"pad": {"rectangle": [0.02, 0.03]}},
+        "candidates": [
+            {"id": f"g{k}", "contacts": [{"point": [float(v) for v in p], "normal": [float(v) for v in n]} for p, n in g]}
+            for k, g in enumerate(grasps)
+        ],
+    }
+    job = job_from_mapping(mapping, source="bench", base_dir=path.parent)
+    seconds = median_time(lambda: list(score_jobs([job], workers=workers)), repeats)
+    return len(grasps) / seconds
+
+
+def main(argv=None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--candidates", type=int, default=20)
+    parser.add_argument("--quick", action="store_true", help="fewer repeats and no 500k mesh")
+    args = parser.parse_args(argv)
+    repeats = 2 if args.quick else args.repeats
+    work = Path(tempfile.gettempdir()) / "softgrasp-bench-meshes"
+
+    cases = [(name, meshes.write(meshes.sphere(count), work, name), meshes.sphere_grasps(args.candidates))
+             for name, count in meshes.SPHERES.items() if not (args.quick and name == "sphere-500k")]
+    cases.append(("scan-130k", meshes.write(meshes.scan_130k(), work, "scan-130k"), meshes.scan_grasps(args.candidates)))
+
+    rows = []
+    for name, path, grasps in cases:
+        prep = median_time(lambda: load_mesh(path), max(3, repeats // 2))
+        mesh = load_mesh(path)
+        row = {"mesh": name, "faces": len(mesh.faces), "prepare_s": prep}
+        row.update(per_candidate(mesh, grasps, repeats))
+        row["peak_memory_mb"] = peak_memory_mb(path, grasps[:3])
+        rows.append(row)
+        print(f"{name}: {row}", file=sys.stderr)
+
+    scan = next(c for c in cases if c[0] == "scan-130k")
+    many = meshes.scan_grasps(8 * args.candidates)
+    tp1 = throughput(scan[1], many, 1, max(2, repeats // 2))
+    tp2 = throughput(scan[1], many, 2, max(2, repeats // 2))
+
+    result = {
+        "machine": {"cpu_count": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
+                    "processor": _cpu_name()},
+        "date": time.strftime("%Y-%m-%d"),
+        "repeats": repeats,
+        "meshes": rows,
+        "throughput_scan_130k": {"workers_1_per_s": tp1, "workers_2_per_s": tp2, "speedup": tp2 / tp1,
+                                 "candidates": len(many), "includes_mesh_preparation": True},
+    }
+    RESULTS.mkdir(exist_ok=True)
+    (RESULTS / "latest.json").write_text(json.dumps(result, indent=2) + "\n")
+    _print(result)
+    return result
+
+
+def _cpu_name() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor()
+
+
+def _print(result: dict) -> None:
+    head = f"{'mesh':<12}{'faces':>9}{'prep s':>9}{'patch ms':>10}{'Q ms':>8}{'cand ms':>9}{'cand/s':>8}{'peak MB':>9}"
+    print(head)
+    for r in result["meshes"]:
+        print(f"{r['mesh']:<12}{r['faces']:>9}{r['prepare_s']:>9.3f}{r['patch_ms']:>10.2f}{r['quality_ms']:>8.2f}"
+              f"{r['candidate_ms']:>9.2f}{r['candidates_per_s']:>8.1f}{r['peak_memory_mb']:>9.0f}")
+    t = result["throughput_scan_130k"]
+    print(f"throughput on scan-130k (whole pipeline, mesh preparation included): "
+          f"1 worker {t['workers_1_per_s']:.1f}/s, 2 workers {t['workers_2_per_s']:.1f}/s, x{t['speedup']:.2f}")
+
+
+if __name__ == "__main__":
+    main()

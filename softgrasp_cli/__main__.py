@@ -1,0 +1,5 @@
+"""``python -m softgrasp_cli`` is ``softgrasp``."""
+
+from .cli.main import cli
+
+cli(prog_name="softgrasp")
