@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from . import graph, integrate, polygon, tolerances
+from . import graph, integrate, occlusion, polygon, tolerances
 from .frames import pad_frame
 from .mesh import PreparedMesh
 from .pads import PadShape
@@ -122,7 +122,7 @@ def press_pad(
         return _no_contact()
 
     pieces, counts, parent = clip_to_pad(pressed.triangles, pad)
-    pieces, counts, parent = _visible(mesh, pressed, pieces, counts, parent, touch + h_max)
+    pieces, counts, parent = _visible(mesh, pressed, pieces, counts, parent, touch + h_max, frame, o, pad)
     if len(parent) == 0:
         return _no_contact()
 
@@ -179,8 +179,8 @@ def _faces_in_slab(mesh, origin, frame, pad, z0, z1) -> Projected:
     return project(mesh, mesh.bvh.faces_in_box(*_box(origin, frame, pad, z0, z1)), origin, frame)
 
 
-def project(mesh: PreparedMesh, faces, origin, frame) -> Projected:
-    """Faces that face the pad, in pad coordinates about ``origin``.
+def project(mesh: PreparedMesh, faces, origin, frame, away: bool = False) -> Projected:
+    """Faces that face the pad (or, with ``away``, that face away), in pad coordinates about ``origin``.
 
     Parameters
     ----------
@@ -191,7 +191,8 @@ def project(mesh: PreparedMesh, faces, origin, frame) -> Projected:
         Rows ``n, t1, t2``.
     """
     faces = np.asarray(faces, dtype=np.int64)
-    faces = faces[mesh.face_normals[faces] @ frame[0] < -tolerances.FACING]
+    facing = mesh.face_normals[faces] @ frame[0]
+    faces = faces[facing > tolerances.FACING] if away else faces[facing < -tolerances.FACING]
     corners = mesh.vertices[mesh.faces[faces]] - origin
     local = corners @ frame.T  # (k, 3, [z, x, y])
     z, xy = local[..., 0], local[..., 1:]
@@ -276,41 +277,47 @@ def first_touch(swept: Projected, pad: PadShape, z_near: float) -> float | None:
     return max(touch, z_near)
 
 
-def _visible(mesh, pressed: Projected, pieces, counts, parent, z_limit):
-    """Drop pieces above no pressed surface, and faces hidden behind another region.
+def _visible(mesh, pressed: Projected, pieces, counts, parent, z_limit, frame, origin, pad):
+    """Drop pieces above no pressed surface, and the parts hidden behind nearer surface.
 
-    Within one connected region the surface is single-valued under the pad; a second
-    region (a second bump, or a surface behind a thin part) counts only where no other
-    pressed face lies nearer the pad.
+    Pieces of one region of facing faces never overlap unless the surface folds back
+    inside the pressed band (a silhouette: a pressed face next to one that does not face
+    the pad); two regions may lie one behind the other. Only then is the (slow, exact)
+    hidden-surface removal run.
     """
     plane = pressed.plane[parent]
     depth = plane[:, 0:1] + plane[:, 1:2] * pieces[..., 0] + plane[:, 2:3] * pieces[..., 1]
     live = np.arange(pieces.shape[1])[None, :] < counts[:, None]
-    pressed_rows = np.min(np.where(live, depth, np.inf), axis=1) < z_limit
-    pieces, counts, parent = pieces[pressed_rows], counts[pressed_rows], parent[pressed_rows]
-    faces = pressed.faces[parent]
-    unique, inverse = np.unique(faces, return_inverse=True)
-    labels = graph.regions(*mesh.adjacency, unique)
-    if len(unique) == 0 or labels.max() == 0:
+    rows = np.min(np.where(live, depth, np.inf), axis=1) < z_limit
+    pieces, counts, parent = pieces[rows], counts[rows], parent[rows]
+    faces = np.unique(pressed.faces[parent])
+    if len(faces) == 0:
         return pieces, counts, parent
-    label = labels[inverse]
-    centroid = np.where(live[pressed_rows][..., None], pieces, 0.0).sum(axis=1) / counts[:, None]
-    z_self = plane[pressed_rows, 0] + plane[pressed_rows, 1] * centroid[:, 0] + plane[pressed_rows, 2] * centroid[:, 1]
-    tri = pressed.triangles[parent]
-    hidden = np.zeros(len(parent), dtype=bool)
-    chunk = max(1, 2_000_000 // max(len(parent), 1))
-    for s in range(0, len(parent), chunk):
-        p = centroid[s : s + chunk, None, :]
-        a, b, c = tri[None, :, 0], tri[None, :, 1], tri[None, :, 2]
-        w0 = _cross(b - a, p - a)
-        w1 = _cross(c - b, p - b)
-        w2 = _cross(a - c, p - c)
-        covers = (w0 >= 0) & (w1 >= 0) & (w2 >= 0)
-        z_other = plane[pressed_rows][None, :, 0] + plane[pressed_rows][None, :, 1] * p[..., 0] + plane[pressed_rows][None, :, 2] * p[..., 1]
-        other = label[None, :] != label[s : s + chunk, None]
-        hidden[s : s + chunk] = np.any(covers & other & (z_other < z_self[s : s + chunk, None] - 1e-12), axis=1)
-    keep = ~hidden
-    return pieces[keep], counts[keep], parent[keep]
+    several = graph.regions(*mesh.adjacency, faces).max() > 0
+    if several or _folds(mesh, faces, frame, origin, z_limit):
+        # faces that face away hide what lies behind them too (folds of defective scans)
+        touch = float(np.min(np.where(live[rows], depth[rows], np.inf)))
+        back = project(mesh, mesh.bvh.faces_in_box(*_box(origin, frame, pad, touch, z_limit)), origin, frame, away=True)
+        hiding, n_hiding, hiding_parent = clip_to_pad(back.triangles, pad)
+        pieces, counts, parent = occlusion.visible(
+            pieces, counts, parent, pressed.plane[parent],
+            occluders=(hiding, n_hiding, back.plane[hiding_parent]),
+        )
+    return pieces, counts, parent
+
+
+def _folds(mesh, faces, frame, origin, z_limit) -> bool:
+    """Whether a pressed face borders a face that does not face the pad within the band."""
+    indptr, indices = mesh.adjacency
+    starts, ends = indptr[faces], indptr[faces + 1]
+    counts = ends - starts
+    offsets = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+    neighbours = indices[np.repeat(starts, counts) + offsets]
+    away = neighbours[mesh.face_normals[neighbours] @ frame[0] >= -tolerances.FACING]
+    if len(away) == 0:
+        return False
+    z = (mesh.vertices[mesh.faces[away]] - origin) @ frame[0]
+    return bool(np.any(z.min(axis=1) < z_limit))
 
 
 def _integrals(pressed: Projected, pieces, counts, parent, touch, depth, full=False):
@@ -359,10 +366,6 @@ def _stack(parts):
     parent = np.concatenate([p[2] for p in parts])
     keep = counts >= 3
     return pieces[keep], counts[keep], parent[keep]
-
-
-def _cross(u, v):
-    return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
 
 
 def _no_contact() -> Patch:
