@@ -30,15 +30,15 @@ from .records import FingerRecord, GraspRecord
 
 __all__ = ["FORMATS", "CSV_COLUMNS", "FINGER_COLUMNS", "to_jsonable", "record_to_dict",
            "csv_header", "csv_row", "format_from_path", "open_writer", "RecordWriter",
-           "read_jsonl_ids"]
+           "read_jsonl_ids", "read_jsonl_id_list"]
 
 #: Output formats and the file suffixes that select them.
 FORMATS = {"csv": (".csv",), "json": (".json",), "jsonl": (".jsonl", ".ndjson")}
 
 #: Fixed CSV columns, before the per-finger ones.
 CSV_COLUMNS = ("id", "status", "q", "q_lower", "q_upper", "mg", "stable", "margin",
-               "worst_gravity_x", "worst_gravity_y", "worst_gravity_z", "reason", "error",
-               "warnings")
+               "worst_gravity_x", "worst_gravity_y", "worst_gravity_z", "max_weight",
+               "q_linearised", "epsilon", "reason", "error", "warnings")
 
 #: Per-finger CSV columns; finger ``k`` (1-based) adds ``<name>_k`` for each.
 FINGER_COLUMNS = ("e_n", "contact_area", "force", "cop_x", "cop_y", "cop_z", "depth")
@@ -197,7 +197,8 @@ def csv_row(rec: GraspRecord, n_fingers: int) -> list:
     gravity = rec.worst_gravity if rec.worst_gravity is not None else (None, None, None)
     warnings = WARNINGS_SEPARATOR.join(rec.warnings) if rec.warnings else None
     cells = [_cell(v) for v in (rec.id, rec.status, rec.q, rec.q_lower, rec.q_upper, rec.mg,
-                                rec.stable, rec.margin, *gravity, rec.reason, rec.error,
+                                rec.stable, rec.margin, *gravity, rec.max_weight,
+                                rec.q_linearised, rec.epsilon, rec.reason, rec.error,
                                 warnings)]
     for k in range(n_fingers):
         cells.extend(_finger_cells(rec.fingers[k] if k < len(rec.fingers) else None))
@@ -458,7 +459,15 @@ def open_writer(path_or_dash, fmt: str | None = None, *, n_fingers: int | None =
 
 
 def read_jsonl_ids(path) -> set:
-    """The ids of the records in a JSON Lines file (for ``--resume``).
+    """The ids of the records in a JSON Lines file.
+
+    See ``read_jsonl_id_list`` for the rules.
+    """
+    return set(read_jsonl_id_list(path))
+
+
+def read_jsonl_id_list(path) -> list:
+    """The ids of the records in a JSON Lines file, in file order (for ``--resume``).
 
     A last line without its newline (a run killed while writing it) is ignored. A missing
     file has no ids.
@@ -469,7 +478,7 @@ def read_jsonl_ids(path) -> set:
 
     Returns
     -------
-    ids : set of str
+    ids : list of str
 
     Raises
     ------
@@ -477,7 +486,7 @@ def read_jsonl_ids(path) -> set:
         When a complete line is not a JSON object with an ``id``.
     """
     path = Path(path)
-    ids: set = set()
+    ids: list = []
     try:
         f = open(path, "rb")
     except FileNotFoundError:
@@ -494,5 +503,5 @@ def read_jsonl_ids(path) -> set:
                 raise ValueError(f"{path}: line {number}: not valid JSON") from None
             if not isinstance(obj, dict) or "id" not in obj:
                 raise ValueError(f"{path}: line {number}: not a record with an 'id'")
-            ids.add(str(obj["id"]))
+            ids.append(str(obj["id"]))
     return ids

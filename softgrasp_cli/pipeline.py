@@ -17,8 +17,9 @@ from . import pads
 from .gripper import Gripper, GripperError, gripper_from_mapping, placements
 from .config import Candidate, ContactParams, InputError, Job, PadSpec, load_job
 from .mesh import MeshError, PreparedMesh, load_mesh
+from .frames import pad_frame
 from .patch import press_pad
-from .quality import grasp_quality
+from .quality import ferrari_canny, grasp_quality, linearised_quality, max_weight
 from .records import FingerRecord, GraspRecord, Patch, Status
 
 log = logging.getLogger(__name__)
@@ -26,6 +27,27 @@ log = logging.getLogger(__name__)
 #: Finger links are checked this far (m) short of where their pad touches: resting on the
 #: surface is contact, not collision; well below any pad's soft layer.
 COLLISION_CLEARANCE = 1e-6
+
+
+@dataclass(frozen=True, slots=True)
+class Comparisons:
+    """Classical measures to report beside Q (``--compare``).
+
+    Attributes
+    ----------
+    linearised : bool
+        ``q_linearised``: Q with polyhedral friction sets of ``edges`` edges.
+    ferrari_canny : bool
+        ``epsilon``: the Ferrari-Canny epsilon (L1, unit contact forces), torque scaled by
+        ``torque_length`` (m; default the object's largest radius about its centre of mass,
+        as GraspIt) and soft contacts sampled at ``soft_samples`` points.
+    """
+
+    linearised: bool = False
+    ferrari_canny: bool = False
+    edges: int = 8
+    soft_samples: int = 20
+    torque_length: float | None = None
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -46,6 +68,9 @@ class Scene:
         The gripper's default pad, for explicit contacts.
     gripper : Gripper or None
         The gripper with fingers, for pose candidates.
+    compare : Comparisons
+    torque_length : float
+        m, for ``epsilon``.
     warnings : tuple of str
         Carried into every record (e.g. the centre of mass was estimated).
     """
@@ -57,6 +82,8 @@ class Scene:
     center_of_mass: np.ndarray
     pad: pads.PadShape | None
     gripper: Gripper | None
+    compare: Comparisons
+    torque_length: float
     warnings: tuple
 
 
@@ -82,7 +109,7 @@ def pad_shape(spec: PadSpec) -> pads.PadShape:
     return pads.rectangle(*spec.size)
 
 
-def scene_for(job: Job, cache: MeshCache | None = None) -> Scene:
+def scene_for(job: Job, cache: MeshCache | None = None, compare: Comparisons = Comparisons()) -> Scene:
     """Prepare the mesh and shared parameters of a job.
 
     Raises
@@ -94,7 +121,7 @@ def scene_for(job: Job, cache: MeshCache | None = None) -> Scene:
     try:
         mesh = cache.get(job.object.mesh, job.object.units)
     except MeshError as exc:
-        raise InputError(job.source, None, "object.mesh", exc.why) from exc
+        raise InputError(job.source, None, "object.mesh", str(exc)) from exc
     warnings = ()
     com = job.object.center_of_mass
     if com is None:
@@ -110,15 +137,19 @@ def scene_for(job: Job, cache: MeshCache | None = None) -> Scene:
         except GripperError as exc:
             field = exc.field if job.gripper.path else f"gripper.{exc.field}"
             raise InputError(where, None, field, exc.message) from exc
-    return Scene(mesh, job.contact, job.object.mass, job.gravity, np.asarray(com, float), pad, gripper, warnings)
+    com = np.asarray(com, float)
+    length = compare.torque_length
+    if length is None:
+        length = float(np.max(np.linalg.norm(mesh.vertices - com, axis=1))) if compare.ferrari_canny else 0.0
+    return Scene(mesh, job.contact, job.object.mass, job.gravity, com, pad, gripper, compare, length, warnings)
 
 
 def _folder(source) -> Path:
     return Path(source).parent if str(source) != "<stdin>" else Path.cwd()
 
 
-def contact_patches(scene: Scene, candidate: Candidate) -> list[tuple[Patch, np.ndarray]]:
-    """Press every pad of an explicit-contact candidate; ``(patch, normal)`` per finger."""
+def contact_patches(scene: Scene, candidate: Candidate) -> list[tuple[Patch, np.ndarray, np.ndarray]]:
+    """Press every pad of an explicit-contact candidate; ``(patch, normal, t1)`` per finger."""
     c = scene.contact
     out = []
     for k, contact in enumerate(candidate.contacts):
@@ -129,12 +160,13 @@ def contact_patches(scene: Scene, candidate: Candidate) -> list[tuple[Patch, np.
             scene.mesh, contact.point, contact.normal, pad, c.h_max,
             pad_axis=contact.pad_axis, press=c.press, stiffness=c.stiffness, f_max=c.f_max,
         )
-        out.append((patch, np.asarray(contact.normal, float)))
+        frame = pad_frame(contact.normal, contact.pad_axis)
+        out.append((patch, frame[0], frame[1]))
     return out
 
 
-def pose_patches(scene: Scene, candidate: Candidate) -> tuple[list[tuple[Patch, np.ndarray]], list[str]]:
-    """Close every finger of a posed gripper; ``(patch, normal)`` per finger and the parts in collision.
+def pose_patches(scene: Scene, candidate: Candidate) -> tuple[list[tuple[Patch, np.ndarray, np.ndarray]], list[str]]:
+    """Close every finger of a posed gripper; ``(patch, normal, t1)`` per finger and the parts in collision.
 
     A finger link is checked at its open position and where its pad first touches (or
     where it has closed fully); the pad's own press into the object is the soft layer's,
@@ -153,7 +185,7 @@ def pose_patches(scene: Scene, candidate: Candidate) -> tuple[list[tuple[Patch, 
             mesh, place.point, place.normal, finger.pad, c.h_max, pad_axis=place.pad_axis,
             press=c.press, stiffness=c.stiffness, f_max=c.f_max, start=0.0, travel=place.travel,
         )
-        out.append((patch, place.normal))
+        out.append((patch, place.normal, place.pad_axis))
         if finger.link is None:
             continue
         closed = patch.touch - place.normal @ place.point if patch.in_contact else place.travel
@@ -183,28 +215,39 @@ def _score(scene: Scene, candidate: Candidate) -> GraspRecord:
         patches, hits = contact_patches(scene, candidate), []
     else:
         patches, hits = pose_patches(scene, candidate)
-    fingers = tuple(_finger(p, c) for p, _ in patches)
-    if hits:
+    fingers = tuple(_finger(p, c) for p, _, _ in patches)
+    missing = [str(k + 1) for k, (p, _, _) in enumerate(patches) if not p.in_contact]
+    if hits or missing:
+        status = Status.COLLISION if hits else Status.NO_CONTACT
+        reason = (f"in collision with the object: {', '.join(hits)}" if hits
+                  else f"finger {', '.join(missing)} touches nothing")
         return GraspRecord(
-            id=candidate.id, status=Status.COLLISION, q=0.0, q_lower=0.0, q_upper=0.0, mg=mg,
-            stable=False, margin=-mg, fingers=fingers,
-            reason=f"in collision with the object: {', '.join(hits)}", warnings=scene.warnings,
+            id=candidate.id, status=status, q=0.0, q_lower=0.0, q_upper=0.0, mg=mg, stable=False,
+            margin=-mg, max_weight=0.0 if candidate.gravity_direction is not None else None,
+            fingers=fingers, reason=reason, warnings=scene.warnings,
         )
-    if not all(p.in_contact for p, _ in patches):
-        missing = [str(k + 1) for k, (p, _) in enumerate(patches) if not p.in_contact]
-        return GraspRecord(
-            id=candidate.id, status=Status.NO_CONTACT, q=0.0, q_lower=0.0, q_upper=0.0, mg=mg,
-            stable=False, margin=-mg, fingers=fingers,
-            reason=f"finger {', '.join(missing)} touches nothing", warnings=scene.warnings,
-        )
-    points = np.array([p.cop for p, _ in patches])
-    normals = np.array([n for _, n in patches])
-    e_n = np.array([f.e_n for f in fingers])
-    quality = grasp_quality(points, normals, e_n, mu=c.mu, f_max=c.f_max, center=scene.center_of_mass, gws=c.gws)
+    grasp = dict(
+        points=np.array([p.cop for p, _, _ in patches]),
+        normals=np.array([n for _, n, _ in patches]),
+        e_n=np.array([f.e_n for f in fingers]),
+        mu=c.mu, center=scene.center_of_mass,
+    )
+    quality = grasp_quality(**grasp, f_max=c.f_max, gws=c.gws)
+    weight = None
+    if candidate.gravity_direction is not None:
+        weight = max_weight(candidate.gravity_direction, **grasp, f_max=c.f_max, gws=c.gws)
+    t1 = np.array([t for _, _, t in patches])
+    compare = scene.compare
+    q_lin = linearised_quality(**grasp, t1=t1, f_max=c.f_max, edges=compare.edges, gws=c.gws) if compare.linearised else None
+    epsilon = None
+    if compare.ferrari_canny:
+        epsilon = ferrari_canny(**grasp, t1=t1, torque_length=scene.torque_length, edges=compare.edges,
+                                soft_samples=compare.soft_samples, gws="l1")
     return GraspRecord(
         id=candidate.id, status=Status.OK, q=quality.q, q_lower=quality.q_lower, q_upper=quality.q_upper,
         mg=mg, stable=bool(quality.q > mg), margin=quality.q - mg,
         worst_gravity=tuple(float(v) for v in quality.worst_gravity),
+        max_weight=weight, q_linearised=q_lin, epsilon=epsilon,
         fingers=fingers, reason=quality.reason, warnings=scene.warnings,
     )
 
@@ -216,54 +259,67 @@ def _finger(patch: Patch, c: ContactParams) -> FingerRecord:
     return FingerRecord(e_n=float(e_n), contact_area=patch.contact_area, force=force, cop=cop, depth=patch.depth)
 
 
-def score_job(job: Job, cache: MeshCache | None = None, skip: frozenset = frozenset()) -> Iterator[GraspRecord]:
+def score_job(job: Job, cache: MeshCache | None = None, compare: Comparisons = Comparisons()) -> Iterator[GraspRecord]:
     """Records of every candidate of a job, in input order.
-
-    Parameters
-    ----------
-    job : Job
-    cache : MeshCache, optional
-        Shared by the jobs of one run.
-    skip : set of str
-        Candidate ids not to score (already written, ``--resume``).
 
     Raises
     ------
     InputError
         Whole-file problems (the mesh or the gripper cannot be loaded).
     """
-    todo = [c for c in job.candidates if _candidate_id(c) not in skip]
-    if not todo:
-        return
-    scene = scene_for(job, cache)
-    for candidate in todo:
-        yield _record(scene, candidate)
+    yield from score_jobs([job], scenes={0: scene_for(job, cache, compare)})
 
 
-def score_jobs(jobs, workers: int = 1, skip: frozenset = frozenset()) -> Iterator[GraspRecord]:
+def prepare_scenes(jobs, cache: MeshCache | None = None, compare: Comparisons = Comparisons()) -> dict:
+    """Scenes of every job, keyed by position: every mesh and gripper loaded up front.
+
+    Raises
+    ------
+    InputError
+        The first whole-file problem.
+    """
+    cache = cache or MeshCache()
+    return {j: scene_for(job, cache, compare) for j, job in enumerate(jobs)}
+
+
+def score_jobs(jobs, workers: int = 1, skip: int = 0, scenes: dict | None = None,
+               compare: Comparisons = Comparisons()) -> Iterator[GraspRecord]:
     """Records of every candidate of several jobs, in input order, with ``workers`` processes.
 
-    Each worker prepares a job's mesh once, the first time it meets one of its candidates;
-    a candidate's record does not depend on which worker scored it, so the output is the
-    same for any number of workers.
+    Parameters
+    ----------
+    jobs : list of Job
+    workers : int
+    skip : int
+        Leading records not to score (already written: ``--resume``).
+    scenes : dict, optional
+        Prepared scenes by job position (``prepare_scenes``); others are prepared when
+        first needed, once per process.
+    compare : Comparisons
+
+    A candidate's record does not depend on which worker scored it, so the output is the
+    same for any number of workers. Forked workers inherit the prepared scenes.
     """
     jobs = list(jobs)
+    scenes = dict(scenes or {})
+    tasks = [(j, k) for j, job in enumerate(jobs) for k in range(len(job.candidates))][skip:]
     if workers <= 1:
-        cache = MeshCache()
-        for job in jobs:
-            yield from score_job(job, cache, skip)
+        context = _Context(jobs, scenes, MeshCache(), compare)
+        for task in tasks:
+            yield context.record(task)
         return
     import multiprocessing
 
-    tasks = [(j, k) for j, job in enumerate(jobs) for k, c in enumerate(job.candidates)
-             if _candidate_id(c) not in skip]
-    context = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
-    with context.Pool(workers, initializer=_worker_init, initargs=(jobs,)) as pool:
+    fork = "fork" in multiprocessing.get_all_start_methods()
+    pool_context = multiprocessing.get_context("fork" if fork else "spawn")
+    # a forked worker gets the prepared scenes as they are; a spawned one prepares its own
+    with pool_context.Pool(workers, initializer=_worker_init, initargs=(jobs, scenes if fork else {}, compare)) as pool:
         # small chunks keep the order of output close to the order of work
         yield from pool.imap(_worker_task, tasks, chunksize=4)
 
 
-def score(paths: Iterable, overrides: Iterable[str] = (), workers: int = 1) -> Iterator[GraspRecord]:
+def score(paths: Iterable, overrides: Iterable[str] = (), workers: int = 1,
+          compare: Comparisons = Comparisons()) -> Iterator[GraspRecord]:
     """Score candidate files: the Python entry point behind ``softgrasp score``.
 
     Parameters
@@ -274,35 +330,44 @@ def score(paths: Iterable, overrides: Iterable[str] = (), workers: int = 1) -> I
         ``key=value`` items applied to every file.
     workers : int
         Processes to score with.
+    compare : Comparisons
+        Classical measures to add to each record.
     """
-    yield from score_jobs([load_job(p, overrides) for p in paths], workers)
+    jobs = [load_job(p, overrides) for p in paths]
+    yield from score_jobs(jobs, workers, scenes=prepare_scenes(jobs, compare=compare), compare=compare)
 
 
-def _record(scene: Scene, candidate) -> GraspRecord:
-    if isinstance(candidate, InputError):
-        return GraspRecord(id=_error_id(candidate), status=Status.ERROR, error=str(candidate))
-    return score_candidate(scene, candidate)
+class _Context:
+    """Jobs and their scenes, as one process scores them."""
+
+    def __init__(self, jobs, scenes, cache, compare):
+        self.jobs, self.scenes, self.cache, self.compare = jobs, scenes, cache, compare
+
+    def record(self, task) -> GraspRecord:
+        j, k = task
+        candidate = self.jobs[j].candidates[k]
+        if isinstance(candidate, InputError):
+            return GraspRecord(id=_error_id(candidate), status=Status.ERROR, error=str(candidate))
+        if j not in self.scenes:
+            self.scenes[j] = scene_for(self.jobs[j], self.cache, self.compare)
+        return score_candidate(self.scenes[j], candidate)
 
 
-def _candidate_id(candidate) -> str:
-    return _error_id(candidate) if isinstance(candidate, InputError) else candidate.id
+# A worker process's context: set once by the pool initializer, never shared.
+_WORKER: list = []
 
 
-# A worker process's own jobs and scenes: set once by the pool initializer, never shared.
-_WORKER: dict = {}
-
-
-def _worker_init(jobs) -> None:
-    _WORKER.clear()
-    _WORKER.update(jobs=jobs, scenes={}, cache=MeshCache())
+def _worker_init(jobs, scenes, compare) -> None:
+    _WORKER[:] = [_Context(jobs, scenes, MeshCache(), compare)]
 
 
 def _worker_task(task) -> GraspRecord:
-    j, k = task
-    scenes = _WORKER["scenes"]
-    if j not in scenes:
-        scenes[j] = scene_for(_WORKER["jobs"][j], _WORKER["cache"])
-    return _record(scenes[j], _WORKER["jobs"][j].candidates[k])
+    return _WORKER[0].record(task)
+
+
+def candidate_id(candidate) -> str:
+    """The id a candidate's record will carry (also for one that failed validation)."""
+    return _error_id(candidate) if isinstance(candidate, InputError) else candidate.id
 
 
 def _error_id(error: InputError) -> str:

@@ -72,7 +72,12 @@ class FingerRecord:
 
 @dataclass(frozen=True, slots=True)
 class GraspRecord:
-    """One output record per candidate."""
+    """One output record per candidate (DESIGN.md output table; units in README.md).
+
+    ``max_weight`` (N) is the largest weight held along the candidate's
+    ``gravity_direction``; ``q_linearised`` (N) and ``epsilon`` (Ferrari-Canny, per newton
+    of contact force) are the comparison measures, when asked for.
+    """
 
     id: str
     status: Status
@@ -83,6 +88,9 @@ class GraspRecord:
     stable: bool | None = None
     margin: float | None = None
     worst_gravity: tuple[float, float, float] | None = None
+    max_weight: float | None = None
+    q_linearised: float | None = None
+    epsilon: float | None = None
     fingers: tuple[FingerRecord, ...] = ()
     reason: str | None = None
     error: str | None = None

@@ -41,7 +41,8 @@ def sample_records() -> list:
 def test_record_to_dict_plain_types():
     d = sio.record_to_dict(sample_records()[0])
     assert list(d) == ["id", "status", "q", "q_lower", "q_upper", "mg", "stable", "margin",
-                       "worst_gravity", "fingers", "reason", "error", "warnings"]
+                       "worst_gravity", "max_weight", "q_linearised", "epsilon", "fingers",
+                       "reason", "error", "warnings"]
     assert d["status"] == "ok" and type(d["status"]) is str
     assert type(d["q"]) is float and d["q"] == 12.345678901234567
     assert d["stable"] is True
@@ -156,10 +157,10 @@ def test_csv_round_trip_to_file(tmp_path):
     text = path.read_text()
     header = text.splitlines()[0].split(",")
     assert header == sio.csv_header(3)
-    assert header[:14] == ["id", "status", "q", "q_lower", "q_upper", "mg", "stable", "margin",
-                           "worst_gravity_x", "worst_gravity_y", "worst_gravity_z", "reason",
-                           "error", "warnings"]
-    assert header[14:21] == ["e_n_1", "contact_area_1", "force_1", "cop_x_1", "cop_y_1",
+    assert header[:17] == ["id", "status", "q", "q_lower", "q_upper", "mg", "stable", "margin",
+                           "worst_gravity_x", "worst_gravity_y", "worst_gravity_z", "max_weight",
+                           "q_linearised", "epsilon", "reason", "error", "warnings"]
+    assert header[17:24] == ["e_n_1", "contact_area_1", "force_1", "cop_x_1", "cop_y_1",
                              "cop_z_1", "depth_1"]
     assert header[-1] == "depth_3"
     check_csv_rows(parse_csv(text), records, 3)

@@ -9,7 +9,7 @@ import click
 
 from .. import io
 from ..config import InputError, load_job
-from ..pipeline import score_jobs
+from ..pipeline import Comparisons, candidate_id, prepare_scenes, score_jobs
 from ..records import Status
 from . import options
 
@@ -30,8 +30,18 @@ from . import options
               help="Exit 1 when a candidate is unstable (not ok, or q <= mg) or has status error (repeatable).")
 @click.option("--progress/--no-progress", default=None,
               help="Progress bar on stderr (default: when stderr is a terminal).")
+@click.option("--compare", multiple=True, type=click.Choice(["linearised", "ferrari-canny"]),
+              help="Also report a classical measure: q_linearised (Q with polyhedral cones) or "
+                   "epsilon (Ferrari-Canny) (repeatable).")
+@click.option("--edges", default=8, show_default=True, type=click.IntRange(min=3),
+              help="Friction-cone edges for --compare.")
+@click.option("--soft-samples", default=20, show_default=True, type=click.IntRange(min=4),
+              help="Samples of each soft contact's ellipsoid for --compare ferrari-canny.")
+@click.option("--torque-length", type=click.FloatRange(min=0.0, min_open=True),
+              help="Torque scale (m) of --compare ferrari-canny [default: the object's largest radius about its centre of mass].")
 @click.pass_context
-def score(ctx, files, output, fmt, overrides, workers, resume, overwrite, fail_on, progress) -> None:
+def score(ctx, files, output, fmt, overrides, workers, resume, overwrite, fail_on, progress,
+          compare, edges, soft_samples, torque_length) -> None:
     """Score every candidate of FILES (YAML or JSON; '-' reads stdin).
 
     Records come in input order, one per candidate. Exit status: 0 done, 1 a --fail-on
@@ -52,12 +62,16 @@ def score(ctx, files, output, fmt, overrides, workers, resume, overwrite, fail_o
         raise click.BadParameter("--resume continues a JSON Lines file: give -o FILE.jsonl", param_hint="--resume")
     if out_path is not None and out_path.exists() and not (resume or overwrite):
         raise click.UsageError(f"{out_path} already exists. Use --overwrite to replace it, or --resume to continue it.")
+    comparisons = Comparisons(linearised="linearised" in compare, ferrari_canny="ferrari-canny" in compare,
+                              edges=edges, soft_samples=soft_samples, torque_length=torque_length)
     try:
         jobs = [load_job(f, overrides) for f in files]
+        # every mesh and gripper is loaded before any output: a bad one costs no half-file
+        scenes = prepare_scenes(jobs, compare=comparisons)
     except InputError as exc:
         raise click.UsageError(str(exc)) from exc
-    done = frozenset(io.read_jsonl_ids(out_path)) if resume and out_path.exists() else frozenset()
     total = sum(len(job.candidates) for job in jobs)
+    done = _already_written(out_path, jobs) if resume and out_path.exists() else 0
     n_fingers = max((_finger_count(job) for job in jobs), default=0)
     show = progress if progress is not None else sys.stderr.isatty()
     if ctx.find_root().params.get("quiet"):
@@ -66,8 +80,8 @@ def score(ctx, files, output, fmt, overrides, workers, resume, overwrite, fail_o
     failed = set()
     try:
         with io.open_writer(output, fmt, n_fingers=n_fingers, append=resume) as writer:
-            records = score_jobs(jobs, workers=workers, skip=done)
-            with click.progressbar(length=total - len(done), label="scoring", file=sys.stderr,
+            records = score_jobs(jobs, workers=workers, skip=done, scenes=scenes, compare=comparisons)
+            with click.progressbar(length=total - done, label="scoring", file=sys.stderr,
                                    hidden=not show) as bar:
                 for record in records:
                     writer.write(record)
@@ -80,6 +94,18 @@ def score(ctx, files, output, fmt, overrides, workers, resume, overwrite, fail_o
         raise click.UsageError(str(exc)) from exc
     if failed & set(fail_on):
         ctx.exit(1)
+
+
+def _already_written(path, jobs) -> int:
+    """How many leading records a JSON Lines file already holds for these jobs."""
+    try:
+        written = io.read_jsonl_id_list(path)
+    except ValueError as exc:
+        raise click.UsageError(f"cannot --resume: {exc}") from exc
+    expected = [candidate_id(c) for job in jobs for c in job.candidates]
+    if written != expected[: len(written)]:
+        raise click.UsageError(f"cannot --resume: {path} does not hold the first records of these files, in order")
+    return len(written)
 
 
 def _format(output, fmt):
