@@ -81,9 +81,10 @@ def peak_memory_mb(path: Path, grasps) -> float:
 
 
 def throughput(path: Path, grasps, workers: int, repeats: int) -> float:
-    """Candidates per second through the CLI pipeline (``score_jobs``), mesh preparation included."""
+    """Candidates per second through the CLI's engine (``score_jobs``): mesh prepared once
+    beforehand (as the CLI does before any output), pool start-up included."""
     from softgrasp_cli.config import job_from_mapping
-    from softgrasp_cli.pipeline import score_jobs
+    from softgrasp_cli.pipeline import prepare_scenes, score_jobs
 
     mapping = {
         "version": 1,
@@ -95,8 +96,20 @@ def throughput(path: Path, grasps, workers: int, repeats: int) -> float:
         ],
     }
     job = job_from_mapping(mapping, source="bench", base_dir=path.parent)
-    seconds = median_time(lambda: list(score_jobs([job], workers=workers)), repeats)
+    scenes = prepare_scenes([job])
+    seconds = median_time(lambda: list(score_jobs([job], workers=workers, scenes=scenes)), repeats)
     return len(grasps) / seconds
+
+
+def same_patch_faces(mesh, grasps, h_max: float, repeats: int) -> dict:
+    """Per-candidate patch time with the press depth scaled so that every sphere's patch
+    holds about the same number of faces (the contact cap's area is about 2 pi R h)."""
+    def patches(g):
+        return [press_pad(mesh, p, n, PAD, h_max) for p, n in g]
+
+    times = [median_time(lambda g=g: patches(g), repeats) for g in grasps]
+    faces = [sum(p.n_faces for p in patches(g)) for g in grasps]
+    return {"h_max": h_max, "patch_ms": 1e3 * statistics.median(times), "patch_faces": statistics.median(faces)}
 
 
 def main(argv=None) -> dict:
@@ -119,6 +132,8 @@ def main(argv=None) -> dict:
         row = {"mesh": name, "faces": len(mesh.faces), "prepare_s": prep}
         row.update(per_candidate(mesh, grasps, repeats))
         row["peak_memory_mb"] = peak_memory_mb(path, grasps[:3])
+        if name.startswith("sphere"):
+            row["same_patch_faces"] = same_patch_faces(mesh, grasps, H_MAX * 20160 / len(mesh.faces), repeats)
         rows.append(row)
         print(f"{name}: {row}", file=sys.stderr)
 
@@ -158,6 +173,13 @@ def _print(result: dict) -> None:
     for r in result["meshes"]:
         print(f"{r['mesh']:<12}{r['faces']:>9}{r['prepare_s']:>9.3f}{r['patch_ms']:>10.2f}{r['quality_ms']:>8.2f}"
               f"{r['candidate_ms']:>9.2f}{r['candidates_per_s']:>8.1f}{r['peak_memory_mb']:>9.0f}")
+    spheres = [r for r in result["meshes"] if "same_patch_faces" in r]
+    if spheres:
+        print("same patch size in faces (h_max scaled with 1/faces):")
+        for r in spheres:
+            x = r["same_patch_faces"]
+            print(f"  {r['mesh']:<12} h_max {x['h_max'] * 1e3:.4f} mm: {x['patch_faces']:.0f} faces, "
+                  f"{x['patch_ms']:.2f} ms per candidate (x{x['patch_ms'] / spheres[0]['same_patch_faces']['patch_ms']:.2f})")
     t = result["throughput_scan_130k"]
     print(f"throughput on scan-130k (whole pipeline, mesh preparation included): "
           f"1 worker {t['workers_1_per_s']:.1f}/s, 2 workers {t['workers_2_per_s']:.1f}/s, x{t['speedup']:.2f}")

@@ -24,6 +24,10 @@ from .records import Patch
 #: piece is clipped by the triangle's three edges (a big face under a round pad).
 MAX_CUTS = 6
 
+#: Depth of the first slab searched for the first touch, in units of h_max; it widens 4x
+#: per step. Thin, because the distance bound is usually within a few micrometres of it.
+FIRST_SLAB = 0.1
+
 #: Slack (m) on FCL query boxes; exact clipping follows, so extra faces are harmless.
 QUERY_SLACK = 1e-7
 
@@ -160,7 +164,8 @@ def _place(mesh, origin, frame, pad, z_near, z_far, h_max):
     collecting every face of the pad's whole swept prism.
     """
     z_lo = z_near + mesh.bvh.distance_to_box(*_box(origin, frame, pad, z_near - 1e-9, z_near))
-    width = 1.5 * h_max
+    # the bound is often tight: a thin first slab finds the touch among few faces
+    width = FIRST_SLAB * h_max
     while z_lo < z_far:
         z_hi = min(z_lo + width, z_far)
         found = _faces_in_slab(mesh, origin, frame, pad, z_lo, z_hi)
