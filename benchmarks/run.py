@@ -10,7 +10,6 @@ import argparse
 import json
 import os
 import platform
-import resource
 import statistics
 import subprocess
 import sys
@@ -68,13 +67,14 @@ def per_candidate(mesh, grasps, repeats: int) -> dict:
 def peak_memory_mb(path: Path, grasps) -> float:
     """Peak resident memory of a fresh process that prepares the mesh and scores grasps."""
     code = (
-        "import resource, sys, numpy as np\n"
+        "import numpy as np\n"
         "from softgrasp_cli.mesh import load_mesh\nfrom softgrasp_cli.patch import press_pad\n"
         "from softgrasp_cli import pads\n"
         f"m = load_mesh({str(path)!r})\npad = pads.rectangle(0.02, 0.03)\n"
         f"for g in {[[(list(map(float, p)), list(map(float, n))) for p, n in g] for g in grasps]!r}:\n"
         "    [press_pad(m, p, n, pad, 0.001) for p, n in g]\n"
-        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)\n"
+        # VmHWM is this process's own high-water mark (ru_maxrss would carry the parent's)
+        "print([int(l.split()[1]) / 1024.0 for l in open('/proc/self/status') if l.startswith('VmHWM')][0])\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     return float(out.stdout.strip().splitlines()[-1])
