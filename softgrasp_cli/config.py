@@ -30,6 +30,7 @@ import numpy as np
 import yaml
 
 from . import tolerances
+from .frames import matrix_from_quaternion
 
 __all__ = [
     "InputError", "PadSpec", "ObjectSpec", "ContactParams", "ContactSpec", "Candidate",
@@ -738,16 +739,6 @@ def _pad(value, where: str) -> PadSpec:
     return PadSpec("circle", (_positive(value["circle"], _join(where, "circle")),))
 
 
-def _matrix_from_quaternion(q: np.ndarray) -> np.ndarray:
-    """(3, 3) rotation of a unit quaternion ``(w, x, y, z)`` (active)."""
-    w, x, y, z = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
-
-
 def _pose(value, where: str) -> np.ndarray:
     _mapping(value, where, POSE_KEYS)
     has_matrix = "matrix" in value
@@ -783,7 +774,7 @@ def _pose(value, where: str) -> np.ndarray:
         pose[:3, 3] = _floats(value["position"], _join(where, "position"), 3)
         q = _unit(value["quaternion"], _join(where, "quaternion"),
                   "a unit quaternion (w, x, y, z)", 4)
-        pose[:3, :3] = _matrix_from_quaternion(q)
+        pose[:3, :3] = matrix_from_quaternion(q)
     return _readonly(pose)
 
 

@@ -61,3 +61,19 @@ def pad_frame(normal, pad_axis=None) -> np.ndarray:
         raise ValueError("pad_axis must not be parallel to the normal")
     t1 /= length
     return np.stack([n, t1, np.cross(n, t1)])
+
+
+def matrix_from_quaternion(q) -> np.ndarray:
+    """(3, 3) rotation of a unit quaternion.
+
+    Parameters
+    ----------
+    q : (4,) float
+        ``(w, x, y, z)``, scalar first, active (docs/CONVENTIONS.md); assumed unit.
+    """
+    w, x, y, z = np.asarray(q, dtype=np.float64)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from . import pads, tolerances
+from .frames import matrix_from_quaternion
 from .mesh import UNITS, PreparedMesh, load_mesh
 
 FINGER_KEYS = ("name", "mesh", "pad", "closing", "pad_axis", "offset")
@@ -262,9 +263,4 @@ def _rotation(quaternion, where: str) -> np.ndarray:
     q = np.asarray(quaternion, dtype=np.float64)
     if q.shape != (4,) or not np.all(np.isfinite(q)) or abs(np.linalg.norm(q) - 1.0) > tolerances.UNIT:
         raise GripperError(where, f"expected a unit quaternion (w, x, y, z), got {quaternion!r}")
-    w, x, y, z = q / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+    return matrix_from_quaternion(q / np.linalg.norm(q))
