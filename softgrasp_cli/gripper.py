@@ -196,13 +196,9 @@ def _pad(spec, where: str) -> pads.PadShape:
         raise GripperError(where, f"expected {{rectangle: [a, b]}} or {{circle: r}}, got {spec!r}")
     (kind, size), = spec.items()
     try:
-        if kind == "rectangle":
-            return pads.rectangle(*size)
-        if kind == "circle":
-            return pads.circle(size)
+        return pads.from_spec(kind, size)
     except (TypeError, ValueError) as exc:
         raise GripperError(f"{where}.{kind}", str(exc)) from exc
-    raise GripperError(where, f"unknown pad shape {kind!r}; expected 'rectangle' or 'circle'")
 
 
 def _link(value, base_dir: Path, units: str, where: str) -> PreparedMesh:

@@ -273,6 +273,22 @@ def circle(radius: float, segments: int = 128) -> PadShape:
     return PadShape((vertex_radius * np.column_stack([np.cos(angle), np.sin(angle)]),))
 
 
+def from_spec(kind: str, size) -> PadShape:
+    """A pad from its file form: ``('rectangle', (a, b))`` or ``('circle', r)`` (metres).
+
+    Raises
+    ------
+    ValueError
+        Unknown kinds and bad sizes.
+    """
+    if kind == "rectangle":
+        a, b = size
+        return rectangle(a, b)
+    if kind == "circle":
+        return circle(size[0] if isinstance(size, (tuple, list)) else size)
+    raise ValueError(f"unknown pad shape {kind!r}; expected 'rectangle' or 'circle'")
+
+
 # --------------------------------------------------------------------------- hulls
 
 

@@ -104,9 +104,7 @@ class MeshCache:
 
 def pad_shape(spec: PadSpec) -> pads.PadShape:
     """The ``PadShape`` of a pad given in a candidate file."""
-    if spec.shape == "circle":
-        return pads.circle(spec.size[0])
-    return pads.rectangle(*spec.size)
+    return pads.from_spec(spec.shape, spec.size)
 
 
 def scene_for(job: Job, cache: MeshCache | None = None, compare: Comparisons = Comparisons()) -> Scene:
