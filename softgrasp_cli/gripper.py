@@ -10,6 +10,7 @@ the pressing direction, ``+x`` the pad's ``t1`` (``pad_axis`` in the gripper fra
 
 from __future__ import annotations
 
+import difflib
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -224,7 +225,10 @@ def _keys(spec, allowed, where):
         raise GripperError(where or "gripper", f"expected a mapping, got {spec!r}")
     for key in spec:
         if key not in allowed:
-            raise GripperError(f"{where}.{key}" if where else str(key), f"unknown key; expected one of {', '.join(allowed)}")
+            close = difflib.get_close_matches(str(key), allowed, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise GripperError(f"{where}.{key}" if where else str(key),
+                               f"unknown key {key!r}{hint} (valid keys: {', '.join(allowed)})")
 
 
 def _vector(value, where: str) -> np.ndarray:
