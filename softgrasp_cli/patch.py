@@ -126,7 +126,7 @@ def press_pad(
         return _no_contact()
 
     pieces, counts, parent = clip_to_pad(pressed.triangles, pad)
-    pieces, counts, parent = _visible(mesh, pressed, pieces, counts, parent, touch + h_max, frame, o, pad)
+    pieces, counts, parent, labelled = _visible(mesh, pressed, pieces, counts, parent, touch + h_max, frame, o, pad)
     if len(parent) == 0:
         return _no_contact()
 
@@ -141,7 +141,11 @@ def press_pad(
     area, volume, cop, e_n, faces = _integrals(pressed, pieces, counts, parent, touch, depth, full=True)
     if not volume > 0.0:
         return _no_contact()
-    n_regions = int(graph.regions(*mesh.adjacency, faces).max() + 1)
+    if depth == h_max:
+        # the regions found at full press, among the faces still pressed
+        n_regions = len(np.unique(labelled[1][np.searchsorted(labelled[0], faces)]))
+    else:
+        n_regions = int(graph.regions(*mesh.adjacency, faces).max() + 1)
     cop_obj = o + frame[1] * cop[0] + frame[2] * cop[1] + frame[0] * cop[2]
     return Patch(
         contact_area=area,
@@ -289,6 +293,8 @@ def _visible(mesh, pressed: Projected, pieces, counts, parent, z_limit, frame, o
     inside the pressed band (a silhouette: a pressed face next to one that does not face
     the pad); two regions may lie one behind the other. Only then is the (slow, exact)
     hidden-surface removal run.
+
+    Returns the kept pieces, and the pressed faces (sorted) with their region labels.
     """
     plane = pressed.plane[parent]
     depth = plane[:, 0:1] + plane[:, 1:2] * pieces[..., 0] + plane[:, 2:3] * pieces[..., 1]
@@ -297,8 +303,9 @@ def _visible(mesh, pressed: Projected, pieces, counts, parent, z_limit, frame, o
     pieces, counts, parent = pieces[rows], counts[rows], parent[rows]
     faces = np.unique(pressed.faces[parent])
     if len(faces) == 0:
-        return pieces, counts, parent
-    several = graph.regions(*mesh.adjacency, faces).max() > 0
+        return pieces, counts, parent, (faces, np.zeros(0, dtype=np.int64))
+    labels = graph.regions(*mesh.adjacency, faces)
+    several = labels.max() > 0
     if several or _folds(mesh, faces, frame, origin, z_limit):
         # faces that face away hide what lies behind them too (folds of defective scans)
         touch = float(np.min(np.where(live[rows], depth[rows], np.inf)))
@@ -308,7 +315,7 @@ def _visible(mesh, pressed: Projected, pieces, counts, parent, z_limit, frame, o
             pieces, counts, parent, pressed.plane[parent],
             occluders=(hiding, n_hiding, back.plane[hiding_parent]),
         )
-    return pieces, counts, parent
+    return pieces, counts, parent, (faces, labels)
 
 
 def _folds(mesh, faces, frame, origin, z_limit) -> bool:
