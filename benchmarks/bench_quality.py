@@ -2,8 +2,11 @@
 
 ``python -m benchmarks.bench_quality`` prints a table; ``run()`` returns the figures. Each
 figure is the median over ``repeats`` calls (``time.perf_counter``), in milliseconds, for
-the default ``tol=1e-6`` (q and the proven bracket) and for ``tol=1`` (q alone, to the same
-accuracy, without refining the lower bound).
+the default ``tol=1e-6`` (q and the proven bracket) and for ``tol=1`` (q alone, without
+refining the lower bound). Besides the hand-made grasps ("2 ..." and "3 ..."), realistic
+two-finger grasps ("real ..."): two opposed pads, centres of pressure 2-8 cm apart (a few
+mm off the common line for some), pads tilted by a few degrees for some, ``e_n`` 3-10 mm,
+the centre of mass up to 5 cm off the grasp line (on it for some), from a fixed seed.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ def _grasps():
         return p, n / np.linalg.norm(n, axis=1, keepdims=True), np.array(e), np.array(center)
 
     tri = np.array([[0.03, 0.0, 0.0], [-0.015, 0.026, 0.0], [-0.015, -0.026, 0.0]])
+    real = {f"real {k}": g for k, g in enumerate(_realistic(REALISTIC))}
     tri_n = -tri / np.linalg.norm(tri, axis=1, keepdims=True)
     return {
         "2 symmetric (circle)": pair(np.zeros(3)),
@@ -36,7 +40,38 @@ def _grasps():
         "2 small pads": pair(np.array([0.0, 0.01, 0.005]), e=(0.002, 0.003)),
         "3 ring": (tri, tri_n, np.full(3, 0.006), np.array([0.0, 0.0, 0.01])),
         "3 ring, offset": (tri + [0.0, 0.0, 0.01], (tri_n + [0.0, 0.0, 0.2]) / np.linalg.norm(tri_n + [0.0, 0.0, 0.2], axis=1, keepdims=True), np.array([0.004, 0.008, 0.012]), np.zeros(3)),
+        **real,
     }
+
+
+#: Number of realistic two-finger grasps in the benchmark.
+REALISTIC = 12
+
+
+def _realistic(count, seed=20240611):
+    """Two opposed pads as a parallel-jaw gripper makes them (see the module docstring)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in range(count):
+        width = rng.uniform(0.02, 0.08)
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        mid = rng.normal(scale=0.05, size=3)
+        p = np.stack([mid - 0.5 * width * axis, mid + 0.5 * width * axis])
+        if k % 3 == 1:  # centres of pressure off the common normal line
+            p += rng.normal(scale=0.002, size=(2, 3))
+        n = np.stack([axis, -axis])
+        if k % 2 == 1:  # pads tilted by a few degrees
+            n = n + rng.normal(scale=0.05, size=(2, 3))
+            n /= np.linalg.norm(n, axis=1, keepdims=True)
+        e = rng.uniform(0.003, 0.010, size=2)
+        perp = rng.normal(size=3)
+        perp -= (perp @ axis) * axis
+        perp /= np.linalg.norm(perp)
+        off = 0.0 if k % 5 == 4 else rng.uniform(0.01, 0.05)  # some on the grasp line
+        c = mid + off * perp + rng.uniform(-0.3, 0.3) * width * axis
+        out.append((p, n, e, c))
+    return out
 
 
 def _median_ms(fn, repeats):
@@ -55,7 +90,9 @@ def run(repeats: int = 50) -> dict:
     -------
     figures : dict
         ``{"cases": {name: {gws: {"q": N, "full_ms": ..., "q_only_ms": ..., "reason": ...}}},
-        "two_finger_median_ms": {gws: {"full": ..., "q_only": ...}}, "repeats": repeats}``.
+        "two_finger_median_ms": {gws: {"full": ..., "q_only": ...}}, "realistic_median_ms": ...,
+        "repeats": repeats}``: the two-finger medians over all two-finger grasps, the
+        realistic ones over the "real" grasps alone.
     """
     cases = {}
     for name, (p, n, e, c) in _grasps().items():
@@ -71,14 +108,16 @@ def run(repeats: int = 50) -> dict:
                 "q_only_ms": fast,
                 "reason": res.reason,
             }
-    two = {
-        gws: {
-            key: statistics.median(v[gws][f"{key}_ms"] for k, v in cases.items() if k.startswith("2 "))
-            for key in ("full", "q_only")
+    def medians(prefixes):
+        return {
+            gws: {
+                key: statistics.median(v[gws][f"{key}_ms"] for k, v in cases.items() if k.startswith(prefixes))
+                for key in ("full", "q_only")
+            }
+            for gws in ("linf", "l1")
         }
-        for gws in ("linf", "l1")
-    }
-    return {"cases": cases, "two_finger_median_ms": two, "repeats": repeats}
+
+    return {"cases": cases, "two_finger_median_ms": medians(("2 ", "real ")), "realistic_median_ms": medians(("real ",)), "repeats": repeats}
 
 
 if __name__ == "__main__":
@@ -89,3 +128,5 @@ if __name__ == "__main__":
             print(f"{name:24s} {gws:5s} {r['q']:10.5f} {r['gap']:8.1e} {r['full_ms']:8.2f} {r['q_only_ms']:9.2f}  {r['reason'] or ''}")
     for gws, r in out["two_finger_median_ms"].items():
         print(f"two-finger median, {gws}: full {r['full']:.2f} ms, q only {r['q_only']:.2f} ms")
+    for gws, r in out["realistic_median_ms"].items():
+        print(f"realistic two-finger median, {gws}: full {r['full']:.2f} ms, q only {r['q_only']:.2f} ms")

@@ -19,26 +19,35 @@ Mathematics (DESIGN.md, Conventions). Finger ``i`` applies ``f = f_n n + f_t`` a
 Method (why: DESIGN.md asks for the exact ellipsoid, 1e-6, determinism and speed; the
 force space is only 3-D and each inner problem has 3 unknowns, but the minimum over the
 sphere is non-convex and the support function has kinks, so a smooth search finds the
-basin and the exact optimum is reached by solving its non-smooth optimality conditions):
+basin and the exact optimum is reached by solving its non-smooth optimality conditions;
+at these sizes numpy calls, not arithmetic, are the cost, so every stage is one batched
+computation over all its candidates, whatever their structures):
 
 1. search: a smoothed dual ``H_eps`` (softplus / log-sum-exp for ``max(0, .)``,
    ``sqrt(|z|^2 + eps^2)`` for the norm) is minimised over ``lam`` at 32 fixed directions
-   (the coarse map), then over ``(u, lam)`` with ``|u| = 1`` by saddle-free Newton steps
-   from the coarse map's best local minima;
-2. polish: the smoothed minimiser tells which fingers are at ``f_max``, in between or idle,
+   (the coarse map, started from a least-squares ``lam`` and converged), then over
+   ``(u, lam)`` with ``|u| = 1`` by saddle-free trust-region Newton steps from the coarse
+   map's best local minima;
+2. polish: the smoothed minimisers tell which fingers are at ``f_max``, in between or idle,
    and which slide (force on the cone) or stick (inside it); the exact optimality conditions
-   for that structure are a small square system, solved by Newton's method to rounding and
-   checked (force bounds, dual signs), a finger in the wrong state being moved and the
-   system solved again. ``q`` is the exact value ``H(u, lam)`` there: a support value of
-   ``W_int``, hence also ``q_upper``;
+   for that structure are a square system in a fixed layout (unknowns a structure fixes are
+   held by identity rows), so candidates of different structures are solved together by
+   Newton's method to rounding and checked (force bounds, dual signs), a finger in the
+   wrong state being moved and the system solved again. ``q`` is the exact value
+   ``H(u, lam)`` there: a support value of ``W_int``, hence also ``q_upper``;
 3. bound: every point used for the lower bound is a set of finger forces inside the friction
-   sets with zero net moment (to rounding), so its net force lies in ``W_int``: the converged
-   smoothed maximisers of the coarse map, the exact minima, boundary points around each
-   minimum of the same structure (neighbouring structures where it ends), and support
-   points where the hull still falls short. ``q_lower`` is the inradius about 0 of their
-   convex hull. Where the minimisers form a curve (symmetric grasps: a circle of directions)
-   the hull closes slowly; the work is capped and ``reason`` says so. The refinement also
-   finds minima the search missed (it lowers ``q`` when it does).
+   sets with zero net moment (to rounding), so its net force lies in ``W_int``. Around each
+   verified local minimum (within MINIMA_SPAN of the best: thin directions of ``W_int``),
+   rings of points on the boundary piece of its structure, from a second-order expansion of
+   the exact conditions in the two tangent coordinates of the net force (no solve per
+   point); the finger forces read off it are moved to zero net moment along their cones
+   (`_project`, least-norm steps). The far field: the converged coarse map's smoothed
+   maximisers, projected the same way. ``q_lower`` is the inradius about 0 of their convex
+   hull; where it falls short, points above the facets too close (near a minimum: from its
+   exact conditions; elsewhere: smoothed support points, and a local search where they come low,
+   which also finds minima the search missed and lowers ``q`` when it does). Where the
+   minimisers form a curve (symmetric grasps: a circle of directions) the hull closes
+   slowly; the work is capped and ``reason`` says so.
 """
 
 from __future__ import annotations
@@ -59,10 +68,12 @@ UNIT_TOL = 1e-6
 COLLINEAR_TOL = 1e-9
 #: Smoothing of the coarse map and of the first search on the sphere (dimensionless, g is O(1)).
 EPS_COARSE = 1e-2
-#: Newton steps of the coarse map before the search on the sphere starts from its best
-#: local minima (at most SEARCH_STARTS of them).
-COARSE_STEPS = 6
+#: Newton steps of the coarse map (at most; it is converged to FAR_GTOL) before the search on
+#: the sphere starts from its best local minima (at most SEARCH_STARTS of them).
+COARSE_STEPS = 12
 SEARCH_STARTS = 6
+#: Newton steps of the first search on the sphere before the minima are polished.
+SPHERE_STEPS = 10
 #: Smoothing levels at which the exact structure is read off, tried in turn.
 EPS_CLASSIFY = (1e-3, 1e-4, 1e-5, 1e-6)
 #: A finger whose |g| (or |z|) is below this many eps is read as "in between" (or "sticking")
@@ -73,23 +84,32 @@ BAND = 7.0
 MOMENT_TOL = 1e-11
 #: Upper bounds below this fraction of f_max are reported as exactly zero.
 ZERO_TOL = 1e-12
-#: Smoothing levels of the support points added where the lower bound falls short.
-SUPPORT_LEVELS = (1e-2, 1e-3, 1e-4)
 #: Radii (relative to Q; the first is replaced by 2 sqrt(tol)) of the rings of CHART_PER_RING
 #: boundary points put around each minimum for the lower bound.
 CHART_RADII = (0.002, 0.006, 0.03, 0.1, 0.25, 0.5, 0.8)
 CHART_PER_RING = 8
-#: Verified local minima within this fraction of the best get boundary rings for the bound,
-#: at most CHART_MAX of them.
-CHART_SPAN = 0.02
-CHART_MAX = 6
+#: Local minima within this fraction of the best are polished by the search and, when
+#: verified, get rings for the lower bound (at most CHART_MAX of them): W_int is often a
+#: thin slab with a second minimum opposite, or has several thin directions.
+MINIMA_SPAN = 0.4
+CHART_MAX = 8
 #: Facets whose normal is within this angle (rad) of a minimiser's get a boundary point of
 #: its structure above their centroid; the others a support point.
 NEAR_ANGLE = 0.45
-#: Cap on the refinement rounds of the lower bound.
-MAX_BRACKET_ROUNDS = 2
+#: Cap on the refinement rounds of the lower bound, and facets refined per round.
+MAX_BRACKET_ROUNDS = 4
+BAD_FACETS = 24
+#: Smoothing levels and Newton steps (each) of the support solves of the refinement.
+SUPPORT_LEVELS = (1e-2, 1e-3, 1e-4)
+SUPPORT_STEPS = 12
+#: A support value of the refinement within this fraction of the best starts a local search
+#: even near a known minimum (two minima can share a basin of the coarse map).
+LOW_SPAN = 0.02
+#: Net moment (relative to f_max) to which the coarse map is converged for the far-field
+#: points of the lower bound (`_project` then removes the rest).
+FAR_GTOL = 1e-6
 
-_ALPHAS = np.array([1.0, 0.5, 0.25, 0.1, 0.03, 0.01, 0.003, 0.001])
+_ALPHAS = np.array([1.0])
 _EYE3 = np.eye(3)
 
 
@@ -201,6 +221,10 @@ def _degenerate_reason(points, e_n):
 
 # ------------------------------------------------------------------------ the dual function
 
+#: Finger states at an exact optimum: idle (f_n = 0), at its bound (linf f_n = f_max) and
+#: free (linf 0 < f_n < f_max with g = 0; l1 attaining the common maximum g = t).
+_N, _P, _F = 0, 1, 2
+
 
 @dataclass(frozen=True, slots=True)
 class _Grasp:
@@ -208,14 +232,21 @@ class _Grasp:
 
     ``G[i]`` (4, 6) maps a dual direction ``(u, lam / length)`` to finger ``i``'s
     ``(c_n, c_t1, c_t2, e_n c_tau)``; its transpose maps ``(f_n, f_t1, f_t2, tau / e_n)`` to
-    the wrench ``(f, ((p - c) x f + tau n) / length)``.
+    the wrench ``(f, ((p - c) x f + tau n) / length)``. The ``T`` tables hold the products
+    ``G[i, a] G[i, b]^T`` so that a sum of per-finger quadratic forms is one matrix product.
     """
 
-    G: np.ndarray
-    Gt: np.ndarray
-    Gz: np.ndarray
-    GzTGz: np.ndarray
-    nz: tuple
+    G: np.ndarray  # (m, 4, 6)
+    Gt: np.ndarray  # (6, 4m)
+    Gf: np.ndarray  # (4m, 6)
+    G0: np.ndarray  # (m, 6)
+    Gz: np.ndarray  # (m, 3, 6)
+    T_full: np.ndarray  # (16m, 36)
+    T_ll: np.ndarray  # (16m, 9): the lam block only
+    T_z: np.ndarray  # (9m, 36): the friction rows only
+    pin_w: np.ndarray  # (m, 3) bool: friction components that do not exist (e_n = 0 torsion)
+    lam0: np.ndarray  # (3, 3): a first lam for u, lam0 @ u, least squares over the rows of G
+    m: int
     mu: float
     f_max: float
     l1: bool
@@ -235,12 +266,23 @@ def _make_grasp(points, normals, t1, e_n, center, mu, f_max, l1):
         G[:, row, 3:] = np.cross(rt, t)
     G[:, 3, 3:] = et[:, None] * normals
     Gz = G[:, 1:, :]
+    pin_w = np.zeros((m, 3), dtype=bool)
+    pin_w[:, 2] = e_n == 0
+    Gr = G.reshape(-1, 6)
+    A = Gr[:, 3:].T @ Gr[:, 3:]
+    lam0 = -np.linalg.solve(A + (1e-12 * np.trace(A) + 1e-300) * np.eye(3), Gr[:, 3:].T @ Gr[:, :3])
     return _Grasp(
         G=G,
         Gt=np.ascontiguousarray(G.reshape(-1, 6).T),
-        Gz=Gz,
-        GzTGz=np.einsum("mji,mjk->mik", Gz, Gz),
-        nz=tuple(3 if e > 0 else 2 for e in e_n),
+        Gf=np.ascontiguousarray(G.reshape(-1, 6)),
+        G0=np.ascontiguousarray(G[:, 0, :]),
+        Gz=np.ascontiguousarray(Gz),
+        T_full=np.einsum("mai,mbj->mabij", G, G).reshape(16 * m, 36),
+        T_ll=np.einsum("mai,mbj->mabij", G[..., 3:], G[..., 3:]).reshape(16 * m, 9),
+        T_z=np.einsum("mai,mbj->mabij", Gz, Gz).reshape(9 * m, 36),
+        pin_w=pin_w,
+        lam0=lam0,
+        m=m,
         mu=mu,
         f_max=f_max,
         l1=l1,
@@ -250,39 +292,29 @@ def _make_grasp(points, normals, t1, e_n, center, mu, f_max, l1):
 
 def _exact_value(gr, W):
     """H(W) exactly, W (K, 6) dual directions -> (K,) newtons."""
-    C = (W @ gr.Gt).reshape(len(W), -1, 4)
-    g = C[..., 0] + gr.mu * np.sqrt(np.einsum("kmi,kmi->km", C[..., 1:], C[..., 1:]))
+    C = (W @ gr.Gt).reshape(len(W), gr.m, 4)
+    z = C[..., 1:]
+    g = C[..., 0] + gr.mu * np.sqrt((z * z).sum(2))
     if gr.l1:
         return gr.f_max * np.maximum(0.0, g.max(axis=1))
     return gr.f_max * np.maximum(0.0, g).sum(axis=1)
 
 
-def _smooth_value(gr, W, eps):
-    """H_eps(W) (K,), an upper bound of H within f_max * m * eps * (log 2 + mu)."""
-    C = (W @ gr.Gt).reshape(len(W), -1, 4)
-    z = C[..., 1:]
-    g = C[..., 0] + gr.mu * np.sqrt(np.einsum("kmi,kmi->km", z, z) + eps * eps)
-    if gr.l1:
-        top = np.maximum(g.max(axis=1), 0.0)
-        return gr.f_max * (top + eps * np.log(np.exp(-top / eps) + np.exp((g - top[:, None]) / eps).sum(axis=1)))
-    return gr.f_max * eps * np.logaddexp(0.0, g / eps).sum(axis=1)
-
-
-def _smooth(gr, W, eps, cols):
-    """H_eps, its gradient (K, 6) and its Hessian restricted to ``cols`` (K, c, c).
+def _smooth(gr, W, eps, hess=None):
+    """H_eps (K,), its gradient (K, 6) and, with ``hess`` "full" or "ll", its Hessian
+    (K, 6, 6) or its lam block (K, 3, 3).
 
     The gradient is a net wrench of finger forces strictly inside the friction sets (forces
     ``f_max * theta`` along ``(1, mu z / s)``), so where its moment part vanishes its force
-    part is a point of ``W_int``.
+    part is a point of ``W_int``. Per finger the Hessian is ``G^T M G`` with ``M`` (4, 4)
+    ``a j j^T + b (P - zh zh^T)``, ``j = (1, mu zh)``, ``zh = z / s``; the sum over fingers is
+    one product with the table ``T``.
     """
-    K = len(W)
-    C = (W @ gr.Gt).reshape(K, -1, 4)
+    K, m, mu = len(W), gr.m, gr.mu
+    C = (W @ gr.Gt).reshape(K, m, 4)
     z = C[..., 1:]
-    s = np.sqrt(np.einsum("kmi,kmi->km", z, z) + eps * eps)
-    g = C[..., 0] + gr.mu * s
-    a = (z / s[..., None])[:, :, None, :] @ gr.Gz[None]
-    a = a[:, :, 0, :]
-    J = gr.G[None, :, 0, :] + gr.mu * a
+    s = np.sqrt((z * z).sum(2) + eps * eps)
+    g = C[..., 0] + mu * s
     if gr.l1:
         top = np.maximum(g.max(axis=1), 0.0)
         ex = np.exp((g - top[:, None]) / eps)
@@ -290,20 +322,34 @@ def _smooth(gr, W, eps, cols):
         val = gr.f_max * (top + eps * np.log(den))
         th = ex / den[:, None]
     else:
-        val = gr.f_max * eps * np.logaddexp(0.0, g / eps).sum(axis=1)
-        th = expit(g / eps)
-    grad = gr.f_max * np.einsum("km,kmc->kc", th, J)
-    Jc = J[..., cols]
-    ac = a[..., cols]
-    if gr.l1:
-        tJ = np.einsum("km,kmc->kc", th, Jc)
-        H = (np.swapaxes(th[..., None] * Jc, 1, 2) @ Jc - tJ[:, :, None] * tJ[:, None, :]) / eps
+        x = g / eps
+        val = gr.f_max * eps * np.logaddexp(0.0, x).sum(axis=1)
+        th = expit(x)
+    ms = mu / s
+    y = np.empty((K, m, 4))
+    y[..., 0] = th
+    y[..., 1:] = (th * ms)[..., None] * z
+    grad = gr.f_max * (y.reshape(K, 4 * m) @ gr.Gf)
+    if hess is None:
+        return val, grad, None
+    a = th / eps if gr.l1 else th * (1.0 - th) / eps
+    b = th * ms
+    j = np.empty((K, m, 4))
+    j[..., 0] = 1.0
+    j[..., 1:] = ms[..., None] * z
+    zh = z / s[..., None]
+    M = a[..., None, None] * (j[..., :, None] * j[..., None, :])
+    M[..., 1:, 1:] += b[..., None, None] * (_EYE3 - zh[..., :, None] * zh[..., None, :])
+    if hess == "ll":
+        H = (M.reshape(K, 16 * m) @ gr.T_ll).reshape(K, 3, 3)
+        if gr.l1:
+            gl = grad[:, 3:] / gr.f_max
+            H -= gl[:, :, None] * gl[:, None, :] / eps
     else:
-        H = np.swapaxes((th * (1.0 - th) / eps)[..., None] * Jc, 1, 2) @ Jc
-    w2 = th * gr.mu / s
-    GG = gr.GzTGz[:, cols][:, :, cols]
-    nc = GG.shape[1]
-    H = H + (w2 @ GG.reshape(len(GG), -1)).reshape(K, nc, nc) - np.swapaxes(w2[..., None] * ac, 1, 2) @ ac
+        H = (M.reshape(K, 16 * m) @ gr.T_full).reshape(K, 6, 6)
+        if gr.l1:
+            gg = grad / gr.f_max
+            H -= gg[:, :, None] * gg[:, None, :] / eps
     return val, grad, gr.f_max * H
 
 
@@ -316,9 +362,14 @@ def _tangent_basis(u):
     sgn = np.where(z >= 0.0, 1.0, -1.0)
     a = -1.0 / (sgn + z)
     b = x * y * a
-    return np.stack(
-        [np.stack([1.0 + sgn * x * x * a, sgn * b, -sgn * x], axis=1), np.stack([b, sgn + y * y * a, -y], axis=1)], axis=2
-    )
+    B = np.empty((len(u), 3, 2))
+    B[:, 0, 0] = 1.0 + sgn * x * x * a
+    B[:, 1, 0] = sgn * b
+    B[:, 2, 0] = -sgn * x
+    B[:, 0, 1] = b
+    B[:, 1, 1] = sgn + y * y * a
+    B[:, 2, 1] = -y
+    return B
 
 
 def _newton_smooth(gr, W, eps, mode, fixed=None, tol=1e-15, gtol=1e-13, max_iter=40, prune=None, free=None, free_tol=None):
@@ -333,7 +384,11 @@ def _newton_smooth(gr, W, eps, mode, fixed=None, tol=1e-15, gtol=1e-13, max_iter
     (``free_tol`` if given); a row without an acceptable step stops too. With ``prune``,
     after eight steps a free row stops when its value less its decrement exceeds the best
     free row's value by that fraction (it is heading for a worse minimum). Steps are capped
-    by a per-row trust length and backtracked (Armijo).
+    by a per-row trust length; the step is evaluated with its derivatives (they serve the
+    next step when it is accepted, Armijo) and a rejected step only shrinks the trust
+    length (the retry needs no evaluation of its own). All rows are evaluated at every
+    step (numpy calls, not arithmetic, are the cost at these sizes); stopped rows keep
+    their point.
 
     Returns
     -------
@@ -347,33 +402,36 @@ def _newton_smooth(gr, W, eps, mode, fixed=None, tol=1e-15, gtol=1e-13, max_iter
     W = W.copy()
     K = len(W)
     moves = mode != "lam"
-    cols = slice(0, 6) if moves else slice(3, 6)
+    sphere = mode == "sphere"
+    hess = "full" if moves else "ll"
     free = np.full(K, moves) if free is None else np.asarray(free, dtype=bool)
     row_tol = np.where(free, tol if free_tol is None else free_tol, tol) * gr.f_max
     delta = np.full(K, 1.0)
-    act = np.arange(K)
-    val_all, grad_all = np.zeros(K), np.zeros((K, 6))
+    active = np.ones(K, dtype=bool)
+    freef = free.astype(float)
+    B = None
+    if moves and not sphere:
+        B = _tangent_basis(fixed) * freef[:, None, None]
+    val, grad, H = _smooth(gr, W, eps, hess)
     for it in range(max_iter):
-        Wa = W[act]
-        fa = free[act]
-        val, grad, H = _smooth(gr, Wa, eps, cols)
-        val_all[act] = val
-        grad_all[act] = grad
         gl = grad[:, 3:]
-        Hll = H[:, -3:, -3:]
-        Hll += (1e-13 * (Hll[:, 0, 0] + Hll[:, 1, 1] + Hll[:, 2, 2]) + 1e-300)[:, None, None] * _EYE3
-        B = None
+        Hll = H[:, 3:, 3:] if moves else H
+        Hll = Hll + (1e-13 * (Hll[:, 0, 0] + Hll[:, 1, 1] + Hll[:, 2, 2]) + 1e-300)[:, None, None] * _EYE3
         if moves:
-            B = _tangent_basis(Wa[:, :3] if mode == "sphere" else fixed[act]) * fa[:, None, None]
+            if sphere:
+                B = _tangent_basis(W[:, :3]) * freef[:, None, None]
             Bt = np.swapaxes(B, 1, 2)
             gx = (Bt @ grad[:, :3, None])[..., 0]
             Hxx = Bt @ H[:, :3, :3] @ B
-            if mode == "sphere":
-                hu = (grad[:, :3] * Wa[:, :3]).sum(1) * fa
+            if sphere:
+                hu = (grad[:, :3] * W[:, :3]).sum(1) * freef
                 Hxx[:, 0, 0] -= hu
                 Hxx[:, 1, 1] -= hu
             Hxl = Bt @ H[:, :3, 3:]
-            Y = np.linalg.solve(Hll, np.concatenate([gl[..., None], np.swapaxes(Hxl, 1, 2)], axis=2))
+            rhs = np.empty((K, 3, 3))
+            rhs[:, :, 0] = gl
+            rhs[:, :, 1:] = np.swapaxes(Hxl, 1, 2)
+            Y = np.linalg.solve(Hll, rhs)
             dx = -_abs_inverse_2x2(Hxx - Hxl @ Y[:, :, 1:], gx - (Hxl @ Y[:, :, :1])[..., 0])
             dl = -(Y[:, :, 0] + (Y[:, :, 1:] @ dx[..., None])[..., 0])
             dec = -(gx * dx).sum(1) - (gl * dl).sum(1)
@@ -382,39 +440,32 @@ def _newton_smooth(gr, W, eps, mode, fixed=None, tol=1e-15, gtol=1e-13, max_iter
             d = -np.linalg.solve(Hll, gl[..., None])[..., 0]
             dec = -(gl * d).sum(1)
         nd = np.sqrt((d * d).sum(1))
-        scale = np.minimum(1.0, delta[act] / np.maximum(nd, 1e-300))
+        scale = np.minimum(1.0, delta / np.maximum(nd, 1e-300))
         d *= scale[:, None]
         dec *= scale
-        going = np.where(fa, dec > row_tol[act], np.abs(gl).max(axis=1) > gtol * gr.f_max)
-        if prune is not None and it >= 8 and np.any(fa):
-            # a free row whose Newton model cannot come near the best row's value is
-            # converging to a worse local minimum
-            going &= ~fa | (val - dec <= val[fa].min() * (1.0 + prune))
-        if not np.any(going) or it == max_iter - 1:
-            act = act[:0]
+        going = active & np.where(free, dec > row_tol, np.abs(gl).max(axis=1) > gtol * gr.f_max)
+        if prune is not None and it >= 8:
+            fa = free & active
+            if fa.any():
+                # a free row whose Newton model cannot come near the best row's value is
+                # converging to a worse local minimum
+                going &= ~fa | (val - dec <= val[fa].min() * (1.0 + prune))
+        if it == max_iter - 1 or not going.any():
             break
-        # full steps first; backtracking only where they fail
-        trial = _retract(Wa, d, B, mode, _ALPHAS[:1])[:, 0]
-        vt = _smooth_value(gr, trial, eps)
-        ok = (vt <= val - 0.1 * dec) | ((dec <= 1e-9 * np.abs(val)) & (vt <= val * (1 + 1e-12)))
-        step = ok.astype(float)
-        back = np.flatnonzero(going & ~ok)
-        if len(back):
-            tb = _retract(Wa[back], d[back], None if B is None else B[back], mode, _ALPHAS[1:])
-            vb = _smooth_value(gr, tb.reshape(-1, 6), eps).reshape(len(back), -1)
-            okb = vb <= val[back, None] - 0.1 * _ALPHAS[None, 1:] * dec[back, None]
-            fb = okb.any(axis=1)
-            first = np.argmax(okb, axis=1)
-            step[back] = np.where(fb, _ALPHAS[1:][first], 0.0)
-            trial[back[fb]] = tb[fb, first[fb]]
-        moved = going & (step > 0)
-        W[act[moved]] = trial[moved]
+        trial = _retract(W, d, B, mode, _ALPHAS[:1])[:, 0]
+        vt, gt, Ht = _smooth(gr, trial, eps, hess)
+        ok = going & ((vt <= val - 0.1 * dec) | ((dec <= 1e-9 * np.abs(val)) & (vt <= val * (1 + 1e-12))))
+        # trust region: a rejected step shrinks the row's trust length (its point and
+        # derivatives are kept, so the retry costs no evaluation of its own)
+        m2 = ok[:, None]
+        W = np.where(m2, trial, W)
+        val = np.where(ok, vt, val)
+        grad = np.where(m2, gt, grad)
+        H = np.where(m2[:, :, None], Ht, H)
         sd = nd * scale
-        delta[act] = np.where(step == 1.0, np.minimum(np.maximum(4.0 * delta[act], 4.0 * sd), 1e3), np.maximum(step * sd, 1e-6))
-        act = act[moved]
-        if len(act) == 0:
-            break
-    return W, val_all, grad_all
+        delta = np.where(ok, np.minimum(np.maximum(4.0 * delta, 4.0 * sd), 1e3), np.where(going, 0.25 * sd, delta))
+        active = going & (ok | (delta > 1e-9))
+    return W, val, grad
 
 
 def _abs_inverse_2x2(S, r):
@@ -446,202 +497,123 @@ def _retract(W, d, B, mode, alphas):
 
 
 # -------------------------------------------------------------- exact optimality conditions
+#
+# The unknowns of the exact conditions, one row per candidate, in a fixed layout so that rows
+# of different structures are solved together:
+#     X = (u (3), lam (3), kappa, t, phi (m), w (m, 3)),
+# ``kappa`` the length of the net force along u (mode "sphere") or along a ("radial"),
+# ``t`` the common g of the free fingers (l1; 0 for linf), ``phi_i`` the normal force (linf)
+# or its share theta_i = f_n / f_max (l1), ``w_i`` the friction vector of a sticking finger.
+# A structure is ``kind`` (K, m) in {_N, _P, _F} and ``stick`` (K, m) bool (the finger's force
+# is strictly inside its friction set, rather than on the cone). Unknowns that a structure
+# fixes (phi of an idle or bound finger, w of a sliding one) are held at their values by
+# identity rows, so the system stays square: per finger one condition for phi (g = t for a
+# sliding free finger, c_n = t for a sticking one) and one per component of w (z = 0), plus
+# the net wrench (6), the normalisation of u and, for l1, sum theta = 1 (else t = 0).
 
 
-@dataclass(frozen=True, slots=True)
-class _Structure:
-    """Which constraints of each finger are active at an optimum (internal).
-
-    ``kind[i]``: linf ``"P"`` (f_n = f_max), ``"Z"`` (0 < f_n < f_max, g = 0) or ``"N"``
-    (f_n = 0); l1 ``"A"`` (attains the maximum g, share theta) or ``"N"``. ``stick[i]``: the
-    finger's force is strictly inside its friction set (its dual z is 0) rather than on the
-    cone. Unknowns ("params") per finger: f_n (linf Z) or theta (l1 A), and the friction
-    vector w (``nz`` components) when it sticks. The remaining fields are index plans for
-    `_kkt`.
-    """
-
-    kind: tuple
-    stick: tuple
-    fn_index: tuple
-    w_slice: tuple
-    n_par: int
-    fn_const: np.ndarray  # (m,) f_n of fingers without an f_n unknown
-    free: np.ndarray  # fingers with an f_n unknown, and its column
-    free_cols: np.ndarray
-    free_slide: np.ndarray  # of those, the sliding ones (bool)
-    slide: np.ndarray  # fingers on their cone (not idle)
-    stick_idx: np.ndarray  # fingers inside their friction set (not idle)
-    w_cols: np.ndarray  # param columns of their w, and positions in (len(stick_idx), 3)
-    w_dst: np.ndarray
-    JP_const: np.ndarray  # (6, n_par): wrench per unit w
-    z_rows: np.ndarray  # (finger, component) of the z = 0 conditions
-    z_dW: np.ndarray  # (len(z_rows), 6)
-    cn_fingers: np.ndarray  # sticking fingers with an f_n unknown: c_n (- t) = 0
-
-    @staticmethod
-    def build(gr, kind, stick):
-        G, l1 = gr.G, gr.l1
-        fn_index, w_slice, k = [], [], 0
-        for kd, st, n in zip(kind, stick, gr.nz):
-            free_fn = kd == "A" if l1 else kd == "Z"
-            fn_index.append(k if free_fn else None)
-            k += free_fn
-            w_slice.append(slice(k, k + n) if (st and kd != "N") else None)
-            k += n if (st and kd != "N") else 0
-        m = len(kind)
-        fn_const = np.array([gr.f_max if (kd == "P") else 0.0 for kd in kind])
-        free = np.array([i for i in range(m) if fn_index[i] is not None], dtype=int)
-        free_cols = np.array([fn_index[i] for i in free], dtype=int)
-        free_slide = np.array([not stick[i] for i in free], dtype=bool)
-        slide = np.array([i for i in range(m) if kind[i] != "N" and not stick[i]], dtype=int)
-        stick_idx = np.array([i for i in range(m) if kind[i] != "N" and stick[i]], dtype=int)
-        w_cols, w_dst, z_rows = [], [], []
-        JP_const = np.zeros((6, k))
-        for q, i in enumerate(stick_idx):
-            ws = w_slice[i]
-            for j in range(ws.stop - ws.start):
-                w_cols.append(ws.start + j)
-                w_dst.append(3 * q + j)
-                JP_const[:, ws.start + j] = G[i, 1 + j]
-                z_rows.append((i, j))
-        z_rows = np.array(z_rows, dtype=int).reshape(-1, 2)
-        return _Structure(
-            tuple(kind), tuple(stick), tuple(fn_index), tuple(w_slice), k,
-            fn_const, free, free_cols, free_slide, slide, stick_idx,
-            np.array(w_cols, dtype=int), np.array(w_dst, dtype=int), JP_const,
-            z_rows, G[z_rows[:, 0], 1 + z_rows[:, 1]] if len(z_rows) else np.zeros((0, 6)),
-            np.array([i for i in free if stick[i]], dtype=int),
-        )
+def _layout(m):
+    return 8 + 4 * m
 
 
-def _kkt(gr, st, mode, X, fixed):
-    """Residuals (K, n) and Jacobians (K, n, n) of the exact conditions for structure ``st``.
+def _masks(gr, kind, stick):
+    """(sticking (K, m), phi held (K, m), w held (K, m, 3))."""
+    stk = stick & (kind != _N)
+    return stk, kind != _F, ~stk[..., None] | gr.pin_w[None]
 
-    Unknowns X (K, n): ``mode`` "sphere": (u, lam, kappa[, t], params), net force
-    ``kappa u``, ``|u| = 1``; "radial": (u, lam, rho[, t], params), net force ``rho a``,
-    ``u . a = 1``, ``a = fixed``; "lam": (lam[, t], params), u = fixed, net moment 0 only;
-    "chart": (u, lam[, t], params), ``|u| = 1`` and the net force's coordinates along
-    ``fixed = (e1, e2, zeta)`` prescribed. ``t`` (l1) is the common g of the active fingers.
-    Also returns the net wrench (K, 6) of the finger forces and their normal forces (K, m).
+
+def _hold(gr, kind, stick, X, kappa=None):
+    """Set the held unknowns of X (K, n) to their values, in place."""
+    m = gr.m
+    stk, pin_phi, pin_w = _masks(gr, kind, stick)
+    phi_c = np.where(kind == _P, gr.f_max, 0.0)
+    X[:, 8 : 8 + m] = np.where(pin_phi, phi_c, X[:, 8 : 8 + m])
+    X[:, 8 + m :] = np.where(pin_w.reshape(len(X), 3 * m), 0.0, X[:, 8 + m :])
+    if not gr.l1:
+        X[:, 7] = 0.0
+    if kappa is not None:
+        X[:, 6] = kappa
+    return X
+
+
+def _kkt(gr, kind, stick, mode, X, fixed):
+    """Residuals (K, n) and Jacobians (K, n, n) of the exact conditions, per-row structures.
+
+    ``mode`` "sphere": net force ``kappa u``, ``|u| = 1``; "radial": net force ``kappa a``,
+    ``u . a = 1``, ``a = fixed`` (K, 3); "chart": ``|u| = 1`` and the net force's
+    coordinates along ``fixed = (e1, e2, zeta)`` ((K, 3), (K, 3), (K, 2)) prescribed
+    (kappa held). Net moment 0 in every mode. Also returns the net wrench (K, 6) of the
+    finger forces and their normal forces (K, m).
     """
     K, n = X.shape
-    G, mu, f_max, l1 = gr.G, gr.mu, gr.f_max, gr.l1
-    m = len(G)
-    if mode == "lam":
-        W = np.concatenate([fixed, X[:, :3]], axis=1)
-        o = 3
-    else:
-        W = X[:, :6]
-        o = 6
-    s_idx = o
-    o += mode in ("sphere", "radial")
-    t_idx = o
-    o += l1
-    p0 = o
-    P = X[:, p0:]
-    C = (W @ gr.Gt).reshape(K, m, 4)
+    m, mu, f_max, l1 = gr.m, gr.mu, gr.f_max, gr.l1
+    sig = f_max if l1 else 1.0
+    stk, pin_phi, pin_w = _masks(gr, kind, stick)
+    sl = ~stk
+    u = X[:, :3]
+    phi = X[:, 8 : 8 + m]
+    w = X[:, 8 + m :].reshape(K, m, 3)
+    C = (X[:, :6] @ gr.Gt).reshape(K, m, 4)
     z = C[..., 1:]
-    nzr = np.maximum(np.sqrt((z * z).sum(2)), 1e-300)
-    zh = z / nzr[..., None]
-    fn = np.repeat(st.fn_const[None], K, axis=0)
-    if len(st.free):
-        fn[:, st.free] = P[:, st.free_cols] * (f_max if l1 else 1.0)
-    y = np.zeros((K, m, 4))
+    nz = np.sqrt((z * z).sum(2))
+    nzs = np.maximum(nz, 1e-300)
+    zh = z / nzs[..., None]
+    fn = sig * phi
+    y = np.empty((K, m, 4))
     y[..., 0] = fn
-    sl, sk = st.slide, st.stick_idx
-    if len(sl):
-        y[:, sl, 1:] = mu * fn[:, sl, None] * zh[:, sl]
-    if len(sk):
-        wv = np.zeros((K, 3 * len(sk)))
-        wv[:, st.w_dst] = P[:, st.w_cols]
-        y[:, sk, 1:] = wv.reshape(K, len(sk), 3)
-    wr = np.einsum("kmi,mic->kc", y, G)
-    JW = np.zeros((K, 6, 6))
-    if len(sl):
-        zs = zh[:, sl]
-        proj = (_EYE3[None, None] - zs[..., :, None] * zs[..., None, :]) * (mu * fn[:, sl] / nzr[:, sl])[..., None, None]
-        Gz = gr.Gz[sl]
-        JW = np.einsum("mai,kmaj->kij", Gz, proj @ Gz[None])
-    JP = np.repeat(st.JP_const[None], K, axis=0)
-    rows_r, rows_j = [], []
-    if len(st.free):
-        dfn = f_max if l1 else 1.0
-        f = st.free
-        ydir = np.zeros((K, len(f), 4))
-        ydir[..., 0] = 1.0
-        fs = st.free_slide
-        if np.any(fs):
-            ydir[:, fs, 1:] = mu * zh[:, f[fs]]
-        JP[:, :, st.free_cols] += dfn * np.swapaxes(np.einsum("kfi,fic->kfc", ydir, G[f]), 1, 2)
-        if np.any(fs):
-            fsl = f[fs]
-            rows_r.append(C[:, fsl, 0] + mu * nzr[:, fsl])
-            rows_j.append(G[fsl, 0][None] + mu * np.einsum("kfa,fac->kfc", zh[:, fsl], gr.Gz[fsl]))
-    if len(st.z_rows):
-        rows_r.append(z[:, st.z_rows[:, 0], st.z_rows[:, 1]])
-        rows_j.append(np.repeat(st.z_dW[None], K, axis=0))
-    if len(st.cn_fingers):
-        rows_r.append(C[:, st.cn_fingers, 0])
-        rows_j.append(np.repeat(G[st.cn_fingers, 0][None], K, axis=0))
+    y[..., 1:] = np.where(sl[..., None], (mu * fn)[..., None] * zh, w)
+    wr = y.reshape(K, 4 * m) @ gr.Gf
+    coef = np.where(sl, mu * fn / nzs, 0.0)
+    Mz = coef[..., None, None] * (_EYE3 - zh[..., :, None] * zh[..., None, :])
+    musl = mu * sl
+    Jg = gr.G0[None] + ((musl[..., None] * zh)[..., None, :] @ gr.Gz[None])[:, :, 0, :]  # (K, m, 6)
     R = np.zeros((K, n))
     J = np.zeros((K, n, n))
-    if mode == "lam":
-        R[:, :3] = wr[:, 3:]
-        J[:, :3, :3] = JW[:, 3:, 3:]
-        J[:, :3, p0:] = JP[:, 3:]
-        r = 3
-    else:
-        R[:, :6] = wr
-        J[:, :6, :6] = JW
-        J[:, :6, p0:] = JP
-        u = W[:, :3]
-        if mode == "sphere":
-            R[:, :3] -= X[:, [s_idx]] * u
-            J[:, :3, :3] -= X[:, s_idx, None, None] * _EYE3
-            J[:, :3, s_idx] -= u
-            R[:, 6] = (u * u).sum(1) - 1.0
-            J[:, 6, :3] = 2.0 * u
-            r = 7
-        elif mode == "radial":
-            R[:, :3] -= X[:, [s_idx]] * fixed
-            J[:, :3, s_idx] -= fixed
-            R[:, 6] = (u * fixed).sum(1) - 1.0
-            J[:, 6, :3] = fixed
-            r = 7
-        else:  # chart: the 3 force rows become |u| = 1 and two prescribed coordinates
-            e1, e2, zeta = fixed
-            F, JF = R[:, :3].copy(), J[:, :3, :].copy()
-            R[:, 0] = (u * u).sum(1) - 1.0
-            J[:, 0, :] = 0.0
-            J[:, 0, :3] = 2.0 * u
-            R[:, 1] = F @ e1 - zeta[:, 0]
-            J[:, 1, :] = np.einsum("c,kcn->kn", e1, JF)
-            R[:, 2] = F @ e2 - zeta[:, 1]
-            J[:, 2, :] = np.einsum("c,kcn->kn", e2, JF)
-            r = 6
-    if rows_r:
-        Rx = np.concatenate(rows_r, axis=1)
-        Jx = np.concatenate(rows_j, axis=1)
-        nx = Rx.shape[1]
-        R[:, r : r + nx] = Rx
-        J[:, r : r + nx, :3] = Jx[..., 3:] if mode == "lam" else Jx[..., :3]
-        if mode != "lam":
-            J[:, r : r + nx, 3:6] = Jx[..., 3:]
-        if l1:
-            minus_t = np.zeros(nx, dtype=bool)
-            nfs = int(np.sum(st.free_slide)) if len(st.free) else 0
-            minus_t[:nfs] = True
-            minus_t[nx - len(st.cn_fingers) :] = True
-            rt = r + np.flatnonzero(minus_t)
-            R[:, rt] -= X[:, [t_idx]]
-            J[:, rt, t_idx] = -1.0
-        r += nx
+    R[:, :6] = wr
+    J[:, :6, :6] = (Mz.reshape(K, 9 * m) @ gr.T_z).reshape(K, 6, 6)
+    J[:, :6, 8 : 8 + m] = sig * np.swapaxes(Jg, 1, 2)
+    J[:, :6, 8 + m :] = np.swapaxes((stk[..., None, None] * gr.Gz[None]).reshape(K, 3 * m, 6), 1, 2)
+    # per finger: the phi condition, then the z = 0 conditions
+    ia = np.arange(8, 8 + m)
+    R[:, 8 : 8 + m] = np.where(pin_phi, phi - np.where(kind == _P, f_max, 0.0), C[..., 0] + musl * nz - X[:, 7:8])
+    J[:, 8 : 8 + m, :6] = np.where(pin_phi[..., None], 0.0, Jg)
+    J[:, ia, ia] = pin_phi
+    J[:, 8 : 8 + m, 7] = np.where(pin_phi, 0.0, -1.0)
+    pwf = pin_w.reshape(K, 3 * m)
+    ib = np.arange(8 + m, n)
+    R[:, 8 + m :] = np.where(pwf, X[:, 8 + m :], z.reshape(K, 3 * m))
+    J[:, 8 + m :, :6] = np.where(pwf[..., None], 0.0, gr.Gz.reshape(1, 3 * m, 6))
+    J[:, ib, ib] = pwf
     if l1:
-        R[:, r] = P[:, st.free_cols].sum(1) - 1.0
-        J[:, r, p0 + st.free_cols] = 1.0
-        r += 1
-    if r != n:
-        raise ValueError(f"structure gives {r} conditions for {n} unknowns")
+        R[:, 7] = np.where(kind == _F, phi, 0.0).sum(1) - 1.0
+        J[:, 7, 8 : 8 + m] = kind == _F
+    else:
+        R[:, 7] = X[:, 7]
+        J[:, 7, 7] = 1.0
+    if mode == "sphere":
+        kap = X[:, 6]
+        R[:, :3] -= kap[:, None] * u
+        J[:, :3, :3] -= kap[:, None, None] * _EYE3
+        J[:, :3, 6] = -u
+        R[:, 6] = (u * u).sum(1) - 1.0
+        J[:, 6, :3] = 2.0 * u
+    elif mode == "radial":
+        R[:, :3] -= X[:, 6:7] * fixed
+        J[:, :3, 6] = -fixed
+        R[:, 6] = (u * fixed).sum(1) - 1.0
+        J[:, 6, :3] = fixed
+    else:  # chart: the 3 force rows become |u| = 1 and two prescribed coordinates
+        e1, e2, zeta = fixed
+        JF = J[:, :3, :].copy()
+        F = wr[:, :3]
+        R[:, 0] = (u * u).sum(1) - 1.0
+        R[:, 1] = (F * e1).sum(1) - zeta[:, 0]
+        R[:, 2] = (F * e2).sum(1) - zeta[:, 1]
+        J[:, 0, :] = 0.0
+        J[:, 0, :3] = 2.0 * u
+        J[:, 1, :] = (e1[:, :, None] * JF).sum(1)
+        J[:, 2, :] = (e2[:, :, None] * JF).sum(1)
+        J[:, 6, 6] = 1.0
     return R, J, wr, fn
 
 
@@ -662,128 +634,141 @@ def _solve_rows(J, R):
     return np.where(np.isfinite(d), d, 0.0)
 
 
-def _newton_exact(gr, st, mode, X, fixed, max_iter=8):
-    """Newton's method on the exact conditions.
+def _newton_exact(gr, kind, stick, mode, X, fixed, max_iter=8):
+    """Newton's method on the exact conditions, batched over rows of any structures.
 
     Returns X, the residual norms (K,) relative to f_max, the net wrenches (K, 6), the normal
     forces (K, m) and the last Jacobians (K, n, n).
     """
-    X = X.copy()
-    K = len(X)
-    res = np.full(K, np.inf)
-    wr = np.zeros((K, 6))
-    fns = np.zeros((K, len(gr.G)))
-    Js = np.zeros((K, X.shape[1], X.shape[1]))
-    act = np.arange(K)
+    X = _hold(gr, kind, stick, X.copy())
+    going = np.ones(len(X), dtype=bool)
     for it in range(max_iter + 1):
-        sub = fixed
-        if mode == "lam" or mode == "radial":
-            sub = fixed[act]
-        elif mode == "chart":
-            sub = (fixed[0], fixed[1], fixed[2][act])
-        R, J, w, f = _kkt(gr, st, mode, X[act], sub)
+        R, J, wr, fn = _kkt(gr, kind, stick, mode, X, fixed)
         r = np.abs(R).max(axis=1) / gr.f_max
-        res[act], wr[act], fns[act], Js[act] = np.where(np.isfinite(r), r, np.inf), w, f, J
-        going = r >= 1e-14
-        if it == max_iter or not np.any(going):
+        res = np.where(np.isfinite(r), r, np.inf)
+        going &= r >= 1e-14
+        if it >= 4:  # quadratic convergence shows by now; rows still far off will not verify
+            going &= r < 1e-4
+        if it == max_iter or not going.any():
             break
-        act, R, J = act[going], R[going], J[going]
-        X[act] -= _solve_rows(J, R)
-    return X, res, wr, fns, Js
+        g = np.flatnonzero(going)
+        X[g] -= _solve_rows(J[g], R[g])
+        X[g] = _hold(gr, kind[g], stick[g], X[g])
+    return X, res, wr, fn, J
 
 
 def _classify(gr, W, eps):
-    """Finger states read off a smoothed optimum W (6,): (kind, stick, f_n (m,), w (m, 3))."""
-    C = gr.G @ W
-    cn, z = C[:, 0], C[:, 1:]
-    nzr = np.sqrt((z * z).sum(1))
+    """Finger states read off smoothed optima W (K, 6): kind, stick (K, m), f_n (K, m), w (K, m, 3)."""
+    K = len(W)
+    C = (W @ gr.Gt).reshape(K, gr.m, 4)
+    cn, z = C[..., 0], C[..., 1:]
+    nzr = np.sqrt((z * z).sum(2))
     s = np.sqrt(nzr**2 + eps * eps)
     g = cn + gr.mu * s
-    stick = [bool(v < BAND * eps) for v in nzr]
+    stick = nzr < BAND * eps
     if gr.l1:
-        top = max(float(g.max()), 0.0)
+        gmax = g.max(axis=1, keepdims=True)
+        top = np.maximum(gmax, 0.0)
         ex = np.exp((g - top) / eps)
-        th = ex / (np.exp(-top / eps) + ex.sum())
-        kind = ["A" if gi > g.max() - BAND * eps else "N" for gi in g]
+        th = ex / (np.exp(-top / eps) + ex.sum(axis=1, keepdims=True))
+        kind = np.where(g > gmax - BAND * eps, _F, _N)
     else:
         th = expit(g / eps)
-        kind = ["Z" if abs(gi) < BAND * eps else ("P" if gi > 0 else "N") for gi in g]
+        kind = np.where(np.abs(g) < BAND * eps, _F, np.where(g > 0, _P, _N))
     fn = gr.f_max * th
-    return kind, stick, fn, gr.mu * fn[:, None] * z / s[:, None]
+    return kind, stick, fn, (gr.mu * fn / s)[..., None] * z
 
 
-def _params(gr, st, fn, w):
-    """Exact unknowns (n_par,) of structure st from finger normal forces and friction vectors."""
-    P = np.zeros(st.n_par)
-    for i in range(len(fn)):
-        pi, ws = st.fn_index[i], st.w_slice[i]
-        if pi is not None:
-            P[pi] = fn[i] / gr.f_max if gr.l1 else fn[i]
-        if ws is not None:
-            P[ws] = w[i, : ws.stop - ws.start]
-    return P
+def _unknowns(gr, kind, stick, head, t, fn, w):
+    """X (K, n) from the dual part ``head`` (K, 7) = (u, lam, kappa), t (K,), normal forces
+    and friction vectors of the fingers."""
+    K, m = len(head), gr.m
+    X = np.zeros((K, _layout(m)))
+    X[:, :7] = head
+    X[:, 7] = t if gr.l1 else 0.0
+    X[:, 8 : 8 + m] = fn / gr.f_max if gr.l1 else fn
+    X[:, 8 + m :] = w.reshape(K, 3 * m)
+    return _hold(gr, kind, stick, X)
 
 
-def _finger_state(gr, st, W, X, fns, p0):
-    """Per finger at an exact solution: g (m,), |z| (m,), f_n (m,), w (m, 3) for one row."""
-    C = gr.G @ W
-    z = C[:, 1:]
-    nzr = np.sqrt((z * z).sum(1))
-    g = C[:, 0] + gr.mu * nzr
-    w = np.zeros((len(g), 3))
-    for i in range(len(g)):
-        ws = st.w_slice[i]
-        if ws is not None:
-            w[i, : ws.stop - ws.start] = X[p0 + ws.start : p0 + ws.stop]
-        elif nzr[i] > 0:
-            w[i] = gr.mu * fns[i] * z[i] / nzr[i]
-    return g, nzr, fns.copy(), w
+def _finger_forces(gr, kind, stick, X, fns):
+    """Per finger at exact solutions: g (K, m) and the friction vectors w (K, m, 3)."""
+    K, m = len(X), gr.m
+    C = (X[:, :6] @ gr.Gt).reshape(K, m, 4)
+    z = C[..., 1:]
+    nz = np.sqrt((z * z).sum(2))
+    g = C[..., 0] + gr.mu * nz
+    stk = stick & (kind != _N)
+    slide_w = (gr.mu * fns / np.maximum(nz, 1e-300))[..., None] * z
+    w = np.where(stk[..., None], X[:, 8 + m :].reshape(K, m, 3), np.where((nz > 0)[..., None], slide_w, 0.0))
+    return g, w
 
 
-def _violations(gr, st, g, nzr, fn, w, t, tol=1e-9, primal_only=False):
-    """Structure changes that an exact solution asks for (empty list: it is optimal).
+def _changes(gr, kind, stick, X, fns, tol=1e-9, primal_only=False):
+    """The first structure change each exact solution asks for.
 
     Primal ones first (a force outside its finger's set), then, unless ``primal_only``, dual
-    ones (a sign of g disagreeing with the finger's state).
+    ones (a sign of g disagreeing with the finger's state), fingers in order. Returns
+    ``(finger, new_kind, new_stick)`` (K,) arrays; ``finger`` is -1 where the solution is
+    optimal (no change) and -2 where none can help (l1 with t < 0).
     """
-    f_max, primal, dual = gr.f_max, [], []
-    for i, kd in enumerate(st.kind):
-        if kd != "N" and st.stick[i] and np.linalg.norm(w[i]) > gr.mu * max(fn[i], 0.0) * (1 + tol) + tol * f_max:
-            primal.append((i, kd, False))
+    K, m, f_max = len(X), gr.m, gr.f_max
+    g, w = _finger_forces(gr, kind, stick, X, fns)
+    stk = stick & (kind != _N)
+    fric = stk & (np.sqrt((w * w).sum(2)) > gr.mu * np.maximum(fns, 0.0) * (1 + tol) + tol * f_max)
+    low = (kind == _F) & (fns < -tol * f_max)
+    high = (kind == _F) & (fns > f_max * (1 + tol)) & (not gr.l1)
+    pr = np.stack([fric, low | high], axis=2).reshape(K, 2 * m)
+    has_pr = pr.any(axis=1)
+    kp = np.argmax(pr, axis=1)
+    ip = kp // 2
+    rows = np.arange(K)
+    pk = np.where(kp % 2 == 0, kind[rows, ip], np.where(low[rows, ip], _N, _P))
+    ps = np.where(kp % 2 == 0, False, stick[rows, ip])
+    finger = np.where(has_pr, ip, -1)
+    new_kind, new_stick = pk, ps
+    if not primal_only:
         if gr.l1:
-            if kd == "A" and fn[i] < -tol * f_max:
-                primal.append((i, "N", st.stick[i]))
-            elif kd == "N" and g[i] > t + tol:
-                dual.append((i, "A", st.stick[i]))
-        elif kd == "Z" and fn[i] < -tol * f_max:
-            primal.append((i, "N", st.stick[i]))
-        elif kd == "Z" and fn[i] > f_max * (1 + tol):
-            primal.append((i, "P", st.stick[i]))
-        elif kd == "P" and g[i] < -tol:
-            dual.append((i, "Z", st.stick[i]))
-        elif kd == "N" and g[i] > tol:
-            dual.append((i, "Z", st.stick[i]))
-    if gr.l1 and t < -tol:
-        dual.append((None, None, None))
-    return primal if primal_only else primal + dual
+            t = X[:, 7]
+            dual = (kind == _N) & (g > t[:, None] + tol)
+        else:
+            dual = ((kind == _P) & (g < -tol)) | ((kind == _N) & (g > tol))
+        has_d = dual.any(axis=1) & ~has_pr
+        idl = np.argmax(dual, axis=1)
+        finger = np.where(has_d, idl, finger)
+        new_kind = np.where(has_d, _F, new_kind)
+        new_stick = np.where(has_d, stick[rows, idl], new_stick)
+        if gr.l1:
+            finger = np.where((finger == -1) & (X[:, 7] < -tol), -2, finger)
+    return finger, new_kind, new_stick
 
 
-def _primal_feasible(gr, st, X, fns, p0, tol=1e-9):
+def _primal_feasible(gr, kind, stick, X, fns, tol=1e-9):
     """Rows (K,) whose finger forces lie in the friction sets (sliding ones do by construction)."""
-    ok = np.ones(len(X), dtype=bool)
-    f_max = gr.f_max
-    for i in range(len(gr.G)):
-        if st.kind[i] == "N":
-            continue
-        fn = fns[:, i]
-        ok &= (fn >= -tol * f_max) & (fn <= f_max * (1 + tol))
-        ws = st.w_slice[i]
-        if ws is not None:
-            wn = np.sqrt((X[:, p0 + ws.start : p0 + ws.stop] ** 2).sum(1))
-            ok &= wn <= gr.mu * np.maximum(fn, 0.0) * (1 + tol) + tol * f_max
+    m, f_max = gr.m, gr.f_max
+    live = kind != _N
+    ok = ~live | ((fns >= -tol * f_max) & (fns <= f_max * (1 + tol)))
+    stk = stick & live
+    w = X[:, 8 + m :].reshape(len(X), m, 3)
+    ok &= ~stk | (np.sqrt((w * w).sum(2)) <= gr.mu * np.maximum(fns, 0.0) * (1 + tol) + tol * f_max)
+    ok = ok.all(axis=1)
     if gr.l1:
-        ok &= fns.sum(1) <= f_max * (1 + tol)
+        ok &= np.where(live, fns, 0.0).sum(1) <= f_max * (1 + tol)
     return ok
+
+
+def _apply_changes(gr, kind, stick, X, fns, finger, new_kind, new_stick):
+    """Rows (r,) with a change: their new structures, and unknowns rebuilt from the solution."""
+    r = np.flatnonzero(finger >= 0)
+    kind2, stick2 = kind[r].copy(), stick[r].copy()
+    f = finger[r]
+    kind2[np.arange(len(r)), f] = new_kind[r]
+    stick2[np.arange(len(r)), f] = new_stick[r]
+    _, w = _finger_forces(gr, kind[r], stick[r], X[r], fns[r])
+    fn = fns[r].copy()
+    fn[np.arange(len(r)), f] = np.clip(fn[np.arange(len(r)), f], 0.0, gr.f_max)
+    X2 = _unknowns(gr, kind2, stick2, X[r, :7], X[r, 7], fn, w)
+    return r, kind2, stick2, X2
 
 
 # ------------------------------------------------------------------------- the algorithm
@@ -810,12 +795,19 @@ def _valid_points(gr, grad):
     return grad[ok, :3]
 
 
-def _inradius(points):
+def _inradius(points, keep_above=None):
     """Inradius about 0 of the convex hull of points (k, 3).
 
     Returns the inradius (0 when 0 is not strictly inside), and per facet the outward unit
     normals (f, 3), distances from 0 (f,) and centroids (f, 3); None without a hull.
+    With ``keep_above`` (a radius r), points with ``|x| < r`` are left out first: if the
+    hull of the others reaches r they lie inside it and the hull is the same; if not, its
+    inradius (below r) is still a lower bound.
     """
+    if keep_above is not None and len(points) > 64:
+        far = (points * points).sum(1) >= keep_above * keep_above
+        if far.sum() >= 4:
+            points = points[far]
     if len(points) < 4:
         return 0.0, None, None, None
     try:
@@ -831,121 +823,293 @@ def _inradius(points):
 class _Optimum:
     """An exact solution: a dual point with its active structure and primal point (internal).
 
-    ``X`` holds the unknowns of `_kkt` ("sphere": u, lam, kappa[, t], params; "lam": lam[, t],
-    params), ``value`` the exact H at the dual point, ``point`` the net force of the finger
-    forces (a point of W_int), ``isolated`` whether the conditions' Jacobian is regular.
+    ``X`` holds the unknowns of `_kkt` (mode "sphere" or "radial"), ``value`` the exact H at
+    the dual point, ``point`` the net force of the finger forces (a point of W_int),
+    ``isolated`` whether the conditions' Jacobian (without the held unknowns) is regular.
     """
 
     X: np.ndarray
     W: np.ndarray
-    st: _Structure
+    kind: np.ndarray
+    stick: np.ndarray
     value: float
     point: np.ndarray
     isolated: bool
 
 
+def _isolated(gr, kind, stick, J):
+    stk, pin_phi, pin_w = _masks(gr, kind, stick)
+    keep = np.concatenate([np.ones(7, dtype=bool), [gr.l1], ~pin_phi, ~pin_w.ravel()])
+    sv = np.linalg.svd(J[np.ix_(keep, keep)], compute_uv=False)
+    return bool(sv[-1] > 1e-7 * sv[0])
+
+
 def _polish(gr, W, eps, mode="sphere", a=None, max_changes=4):
-    """Exact optimum near the smoothed one W (6,), or None.
+    """Exact optima near the smoothed ones W (K, 6): a list of `_Optimum` or None per row.
 
-    mode "sphere": a KKT point of min h on the sphere; "lam": the support point in the fixed
-    direction ``W[:3]``; "radial": the boundary point along ``a`` (3,), the dual point having
-    ``u . a = 1``. The finger states read off the smoothed solution fix a square system
-    (`_kkt`); after Newton's method, a finger whose force leaves its bounds or whose dual sign
-    disagrees is moved to the neighbouring state and the system solved again.
+    mode "sphere": KKT points of min h on the sphere; "radial": the boundary points along
+    ``a`` (K, 3), the dual points having ``u . a = 1``. The finger states read off the
+    smoothed solutions fix square systems (`_kkt`), solved together whatever their
+    structures; after Newton's method, a finger whose force leaves its bounds or whose dual
+    sign disagrees is moved to the neighbouring state and the row solved again.
     """
+    K = len(W)
+    out = [None] * K
     kind, stick, fn, w = _classify(gr, W, eps)
-    _, grad, _ = _smooth(gr, W[None], eps, slice(0, 0))
-    kappa = float(grad[0, :3] @ W[:3])
-    C = gr.G @ W
-    t = float((C[:, 0] + gr.mu * np.sqrt((C[:, 1:] ** 2).sum(1))).max())
-    if mode == "radial":
-        kappa = float(grad[0, :3] @ a)
-    sphere = mode != "lam"
-    p0 = (7 if sphere else 3) + gr.l1
-    fixed = {"sphere": None, "radial": None if a is None else a[None], "lam": W[None, :3]}[mode]
+    _, grad, _ = _smooth(gr, W, eps)
+    kappa = (grad[:, :3] * (W[:, :3] if mode == "sphere" else a)).sum(1)
+    C = (W @ gr.Gt).reshape(K, gr.m, 4)
+    t = (C[..., 0] + gr.mu * np.sqrt((C[..., 1:] ** 2).sum(2))).max(axis=1)
+    X = _unknowns(gr, kind, stick, np.concatenate([W, kappa[:, None]], axis=1), t, fn, w)
+    rows = np.arange(K)
     for _ in range(max_changes + 1):
-        if all(k == "N" for k in kind):
-            return None
-        st = _Structure.build(gr, kind, stick)
-        head = [W, [kappa]] if sphere else [W[3:]]
-        X = np.concatenate(head + [[t] if gr.l1 else [], _params(gr, st, fn, w)])[None]
-        X, res, wr, fns, Js = _newton_exact(gr, st, mode, X, fixed)
-        if not res[0] < 1e-10:
-            return None
-        W = X[0, :6] if sphere else np.concatenate([W[:3], X[0, :3]])
-        t = float(X[0, p0 - 1]) if gr.l1 else 0.0
-        g, nzr, fn, w = _finger_state(gr, st, W, X[0], fns[0], p0)
-        changes = _violations(gr, st, g, nzr, fn, w, t)
-        if not changes:
-            value = float(_exact_value(gr, W[None])[0])
-            target = float(X[0, 6]) if sphere else float(wr[0, :3] @ W[:3])
-            if not np.isfinite(value) or abs(value - target) > 1e-9 * gr.f_max:
-                return None
-            sv = np.linalg.svd(Js[0], compute_uv=False)
-            return _Optimum(X=X[0], W=W, st=st, value=value, point=wr[0, :3], isolated=bool(sv[-1] > 1e-7 * sv[0]))
-        i, new_kind, new_stick = changes[0]
-        if i is None:
-            return None
-        kind, stick = list(st.kind), list(st.stick)
-        kind[i], stick[i] = new_kind, new_stick
-        fn[i] = min(max(fn[i], 0.0), gr.f_max)
-    return None
+        live = (kind != _N).any(axis=1)
+        rows, kind, stick, X = rows[live], kind[live], stick[live], X[live]
+        if not len(rows):
+            break
+        fixed = None if a is None else a[rows]
+        X, res, wr, fns, Js = _newton_exact(gr, kind, stick, mode, X, fixed)
+        conv = res < 1e-10
+        rows, kind, stick, X, wr, fns, Js = rows[conv], kind[conv], stick[conv], X[conv], wr[conv], fns[conv], Js[conv]
+        if not len(rows):
+            break
+        finger, nk, ns = _changes(gr, kind, stick, X, fns)
+        done = np.flatnonzero(finger == -1)
+        if len(done):
+            values = _exact_value(gr, X[done, :6])
+            for j, v in zip(done, values):
+                if np.isfinite(v) and abs(v - X[j, 6]) <= 1e-9 * gr.f_max:
+                    out[rows[j]] = _Optimum(
+                        X=X[j], W=X[j, :6].copy(), kind=kind[j], stick=stick[j], value=float(v),
+                        point=wr[j, :3].copy(), isolated=_isolated(gr, kind[j], stick[j], Js[j]),
+                    )
+        r, kind, stick, X = _apply_changes(gr, kind, stick, X, fns, finger, nk, ns)
+        rows = rows[r]
+        if not len(rows):
+            break
+    return out
 
 
-def _chart_points(gr, opt, dz, switches=1):
-    """Points of W_int on the boundary around an exact minimiser.
+def _chart_points(gr, opts, dzs, switches=1):
+    """Points of W_int on the boundary around exact minimisers, all solved together.
 
-    dz (k, 2): offsets of the net force from the minimiser's along a basis (e1, e2) of the
-    plane orthogonal to u*. Each point solves the exact conditions with those two coordinates
-    prescribed (Newton's method from a first-order prediction), first with the minimiser's
-    finger states; where the finger forces leave their sets, the offending finger moves to
-    the neighbouring state (at most ``switches`` times). Points still outside are dropped.
-    Returns the points (j, 3) and which offsets gave one (k,) bool.
+    dzs[k] (j, 2): offsets of the net force from minimiser ``opts[k]``'s along a basis
+    (e1, e2) of the plane orthogonal to its u*. Each point solves the exact conditions with
+    those two coordinates prescribed (Newton's method from a first-order prediction), first
+    with the minimiser's finger states; where the finger forces leave their sets, the
+    offending finger moves to the neighbouring state (at most ``switches`` times). Points
+    still outside are dropped. Returns the points (j, 3) and, per minimiser, which offsets
+    gave one (bool arrays).
     """
-    l1 = gr.l1
-    B = _tangent_basis(opt.W[None, :3])[0]
-    e1, e2 = B[:, 0], B[:, 1]
-    p0 = 6 + l1
-    X = opt.X
-    Xc = np.concatenate([X[:6], X[7 : 7 + l1], X[7 + l1 :]])[None]
-    z0 = np.array([[opt.point @ e1, opt.point @ e2]])
-    zeta = z0 + dz
-    _, J, _, _ = _kkt(gr, opt.st, "chart", Xc, (e1, e2, z0))
-    sens = np.linalg.lstsq(J[0], np.eye(J.shape[1])[:, 1:3], rcond=1e-12)[0]  # dX / dzeta
-    groups = {opt.st.kind + opt.st.stick: (opt.st, np.arange(len(dz)), Xc + dz @ sens.T)}
+    n = _layout(gr.m)
+    sizes = [len(dz) for dz in dzs]
+    if not sum(sizes):
+        return np.zeros((0, 3)), [np.zeros(0, dtype=bool) for _ in dzs]
+    Ws = np.array([o.W for o in opts])
+    B = _tangent_basis(Ws[:, :3])
+    e1, e2 = B[:, :, 0], B[:, :, 1]
+    Xc = np.array([o.X for o in opts])
+    kind = np.array([o.kind for o in opts])
+    stick = np.array([o.stick for o in opts])
+    z0 = np.array([[o.point @ e1[k], o.point @ e2[k]] for k, o in enumerate(opts)])
+    _, J, _, _ = _kkt(gr, kind, stick, "chart", Xc, (e1, e2, z0))
+    E = np.zeros((n, 2))
+    E[1, 0] = E[2, 1] = 1.0
+    sens = np.linalg.pinv(J, rcond=1e-12) @ E  # dX / dzeta, (k, n, 2)
+    own = np.repeat(np.arange(len(opts)), sizes)
+    dz = np.concatenate(dzs)
+    X0 = Xc[own] + (sens[own] @ dz[..., None])[..., 0]
+    X0[:, 6] = Xc[own, 6]
+    zeta = z0[own] + dz
+    idx = np.arange(len(dz))
+    kind, stick = kind[own], stick[own]
+    E1, E2 = e1[own], e2[own]
     out, done = [], np.zeros(len(dz), dtype=bool)
     for rnd in range(switches + 1):
-        nxt = {}
-        for st, idx, X0 in groups.values():
-            Xs, res, wr, fns, _ = _newton_exact(gr, st, "chart", X0, (e1, e2, zeta[idx]), max_iter=5)
-            conv = res < 1e-10
-            ok = conv & _primal_feasible(gr, st, Xs, fns, p0)
-            out.append(wr[ok, :3])
-            done[idx[ok]] = True
-            if rnd == switches:
-                continue
-            for r in np.flatnonzero(conv & ~ok):
-                W = Xs[r, :6]
-                t = float(Xs[r, 6]) if l1 else 0.0
-                g, nzr, fn, w = _finger_state(gr, st, W, Xs[r], fns[r], p0)
-                change = next((c for c in _violations(gr, st, g, nzr, fn, w, t, primal_only=True)), None)
-                if change is None or change[0] is None:
-                    continue
-                i, kd, sk = change
-                kind, stick = list(st.kind), list(st.stick)
-                kind[i], stick[i] = kd, sk
-                fn[i] = min(max(fn[i], 0.0), gr.f_max)
-                key = tuple(kind) + tuple(stick)
-                st2 = nxt[key][0] if key in nxt else _Structure.build(gr, kind, stick)
-                x = np.concatenate([W, [t] if l1 else [], _params(gr, st2, fn, w)])
-                if key in nxt:
-                    nxt[key] = (st2, np.r_[nxt[key][1], idx[r]], np.vstack([nxt[key][2], x]))
-                else:
-                    nxt[key] = (st2, np.array([idx[r]]), x[None])
-        groups = nxt
-        if not groups:
+        Xs, res, wr, fns, _ = _newton_exact(gr, kind, stick, "chart", X0, (E1[idx], E2[idx], zeta[idx]), max_iter=5)
+        conv = res < 1e-10
+        ok = conv & _primal_feasible(gr, kind, stick, Xs, fns)
+        out.append(wr[ok, :3])
+        done[idx[ok]] = True
+        if rnd == switches:
             break
-    return np.concatenate(out), done
+        bad = np.flatnonzero(conv & ~ok)
+        if not len(bad):
+            break
+        finger, nk, ns = _changes(gr, kind[bad], stick[bad], Xs[bad], fns[bad], primal_only=True)
+        r, kind, stick, X0 = _apply_changes(gr, kind[bad], stick[bad], Xs[bad], fns[bad], finger, nk, ns)
+        X0[:, 6] = Xs[bad[r], 6]
+        idx = idx[bad[r]]
+        if not len(idx):
+            break
+    return np.concatenate(out), np.split(done, np.cumsum(sizes)[:-1])
+
+
+def _project(gr, fn, fr, slide, fix_fn, iters=6):
+    """Finger forces moved to zero net moment (to rounding) inside their sets: points of W_int.
+
+    fn (K, m) normal forces, fr (K, m, 3) friction vectors (the coordinates of G's rows
+    1-3); ``slide`` (K, m): on the cone (``|fr| = mu fn``; moved along it, so it stays on it),
+    else inside (moved freely, and put on the cone where it would leave it); ``fix_fn``
+    (K, m): normal force held. Least-norm steps on the three moment equations, normal forces
+    clipped to their bounds (l1: all scaled down to the budget at the end). Returns the net
+    forces (K, 3) and which rows reached zero moment (K,) bool.
+    """
+    K, m, mu, f_max = len(fn), gr.m, gr.mu, gr.f_max
+    mask = (~gr.pin_w).astype(float)[None]  # (1, m, 3)
+    A = np.swapaxes(gr.G[:, :, 3:], 1, 2)[None]  # (1, m, 3, 4): moment per unit (fn, fr)
+    fn = np.maximum(fn, 0.0)
+    if not gr.l1:
+        fn = np.minimum(fn, f_max)
+    fr = fr * mask
+    nfr = np.sqrt((fr * fr).sum(2))
+    out = nfr > mu * fn
+    fr = np.where(out[..., None], (mu * fn / np.maximum(nfr, 1e-300))[..., None] * fr, fr)
+    slide = (slide | out) & (fn > 0)
+    fix_fn = fix_fn | (fn <= 0)
+    y = np.empty((K, m, 4))
+    for it in range(iters + 1):
+        y[..., 0] = fn
+        y[..., 1:] = fr
+        M = (y.reshape(K, 4 * m) @ gr.Gf)[:, 3:]
+        res = np.abs(M).max(axis=1) / f_max
+        if it == iters or not (res > 1e-13).any():
+            break
+        live = fn > 0
+        om = fr / np.maximum(mu * fn, 1e-300)[..., None]
+        Tb = _tangent_basis(np.where(slide[..., None], om, _Z1).reshape(-1, 3)).reshape(K, m, 3, 2) * mask[..., None]
+        # knob columns (K, m, 3, 4): normal force, then two tangents (sliding) or three components
+        cols = np.zeros((K, m, 3, 4))
+        dfn = np.where(slide[..., None], np.concatenate([np.ones((K, m, 1)), mu * om], axis=2), _E0)
+        cols[..., 0] = ((A @ dfn[..., None])[..., 0]) * (live & ~fix_fn)[..., None]
+        ct = (A[..., 1:] @ Tb) * (slide & live)[..., None, None]  # (K, m, 3, 2)
+        cs = A[..., 1:] * (mask * (~slide & live)[..., None])[:, :, None, :]  # (K, m, 3, 3)
+        cols[..., 1:3] = ct + cs[..., :2]
+        cols[..., 3] = cs[..., 2]
+        D = np.swapaxes(cols, 1, 2).reshape(K, 3, 4 * m)
+        N = D @ np.swapaxes(D, 1, 2)
+        N += (1e-14 * (N[:, 0, 0] + N[:, 1, 1] + N[:, 2, 2]) + 1e-300)[:, None, None] * _EYE3
+        step = -(np.swapaxes(D, 1, 2) @ np.linalg.solve(N, M[..., None]))[..., 0].reshape(K, m, 4)
+        fn_new = fn + step[..., 0]
+        if not gr.l1:
+            fix_fn = fix_fn | (fn_new >= f_max)
+            fn_new = np.minimum(fn_new, f_max)
+        fix_fn = fix_fn | (fn_new <= 0)
+        fn_new = np.maximum(fn_new, 0.0)
+        # sliding: a step along the cone's tangent plane, back onto the unit circle/sphere
+        om_new = om * (mu * fn)[..., None] + (Tb @ step[..., 1:3, None])[..., 0]
+        om_new = om_new / np.maximum(np.sqrt((om_new * om_new).sum(2)), 1e-300)[..., None]
+        fr_slide = (mu * fn_new)[..., None] * om_new
+        fr_stick = fr + step[..., 1:] * mask
+        nst = np.sqrt((fr_stick * fr_stick).sum(2))
+        hit = ~slide & (nst > mu * fn_new)
+        fr_stick = np.where(hit[..., None], (mu * fn_new / np.maximum(nst, 1e-300))[..., None] * fr_stick, fr_stick)
+        fr = np.where(slide[..., None], fr_slide, fr_stick)
+        slide = (slide | hit) & (fn_new > 0)
+        fn = fn_new
+        fr = np.where((fn > 0)[..., None], fr, 0.0)
+    scale = np.minimum(1.0, f_max / np.maximum(fn.sum(1), 1e-300)) if gr.l1 else np.ones(K)
+    F = (y.reshape(K, 4 * m) @ gr.Gf)[:, :3] * scale[:, None]
+    ok = np.isfinite(res) & (res * scale <= MOMENT_TOL) & np.all(np.isfinite(F), axis=1)
+    return F, ok
+
+
+_Z1 = np.array([0.0, 0.0, 1.0])
+_E0 = np.array([1.0, 0.0, 0.0, 0.0])
+
+
+def _smoothed_points(gr, W, eps):
+    """Points of W_int from smoothed dual points W (K, 6): their finger forces (strictly
+    inside the friction sets), moved to zero net moment by `_project`."""
+    K = len(W)
+    C = (W @ gr.Gt).reshape(K, gr.m, 4)
+    z = C[..., 1:]
+    s = np.sqrt((z * z).sum(2) + eps * eps)
+    g = C[..., 0] + gr.mu * s
+    if gr.l1:
+        top = np.maximum(g.max(axis=1), 0.0)
+        ex = np.exp((g - top[:, None]) / eps)
+        th = ex / (np.exp(-top / eps) + ex.sum(axis=1))[:, None]
+    else:
+        th = expit(g / eps)
+    fn = gr.f_max * th
+    fr = (gr.mu * fn / s)[..., None] * z
+    F, ok = _project(gr, fn, fr, np.zeros(fn.shape, dtype=bool), np.zeros(fn.shape, dtype=bool))
+    return F[ok]
+
+
+class _Charts:
+    """Second-order models of the boundary pieces around exact minimisers (internal).
+
+    For minimiser ``opts[k]`` the exact conditions with the net force's coordinates along a
+    basis (e1, e2) of the plane orthogonal to its u* prescribed (mode "chart") define the
+    boundary piece of its structure; its unknowns X are expanded to second order in the
+    offsets ``dz`` of those coordinates (first derivatives from the Jacobian, second ones
+    from central differences of the residual). `points` reads the finger forces off the
+    expansion (on the cone for sliding fingers) and moves them to zero net moment
+    (`_project`): points of W_int on or just inside the boundary, without a solve per point.
+    """
+
+    def __init__(self, gr):
+        self.gr, self.opts = gr, []
+        n = _layout(gr.m)
+        self.Xc, self.V, self.X2 = np.zeros((0, n)), np.zeros((0, n, 2)), np.zeros((0, n, 3))
+        self.E1, self.E2 = np.zeros((0, 3)), np.zeros((0, 3))
+
+    def add(self, opts):
+        gr, n = self.gr, _layout(self.gr.m)
+        k = len(opts)
+        Xc = np.array([o.X for o in opts])
+        kind = np.array([o.kind for o in opts])
+        stick = np.array([o.stick for o in opts])
+        B = _tangent_basis(Xc[:, :3])
+        e1, e2 = B[:, :, 0], B[:, :, 1]
+        F0 = np.array([o.point for o in opts])
+        z0 = np.stack([(F0 * e1).sum(1), (F0 * e2).sum(1)], axis=1)
+        R0, J, _, _ = _kkt(gr, kind, stick, "chart", Xc, (e1, e2, z0))
+        P = np.linalg.pinv(J, rcond=1e-12)
+        V = P[:, :, 1:3]  # dX / dzeta (k, n, 2)
+        h = 1e-3 * np.array([o.value for o in opts])
+        dirs = np.stack([V[:, :, 0], V[:, :, 1], V[:, :, 0] + V[:, :, 1]], axis=1)  # (k, 3, n)
+        Xp = np.concatenate([Xc[:, None] + h[:, None, None] * dirs, Xc[:, None] - h[:, None, None] * dirs], axis=1)
+        rep = np.repeat(np.arange(k), 6)
+        Rp, _, _, _ = _kkt(gr, kind[rep], stick[rep], "chart", Xp.reshape(-1, n), (e1[rep], e2[rep], z0[rep]))
+        Rp = Rp.reshape(k, 2, 3, n)
+        D2 = (Rp[:, 0] + Rp[:, 1] - 2.0 * R0[:, None]) / (h * h)[:, None, None]  # (k, 3, n)
+        D2 = np.stack([D2[:, 0], 0.5 * (D2[:, 2] - D2[:, 0] - D2[:, 1]), D2[:, 1]], axis=2)  # (k, n, 3)
+        self.opts += list(opts)
+        self.Xc = np.concatenate([self.Xc, Xc])
+        self.V = np.concatenate([self.V, V])
+        self.X2 = np.concatenate([self.X2, -(P @ D2)])  # second derivatives: (00, 01, 11)
+        self.E1, self.E2 = np.concatenate([self.E1, e1]), np.concatenate([self.E2, e2])
+        return list(range(len(self.opts) - k, len(self.opts)))
+
+    def points(self, idx, dzs):
+        """Points (j, 3) for offsets dzs[i] (j_i, 2) around minimisers ``idx[i]``, and which
+        offsets gave one (bool arrays)."""
+        gr, m = self.gr, self.gr.m
+        sizes = [len(dz) for dz in dzs]
+        if not sum(sizes):
+            return np.zeros((0, 3)), [np.zeros(0, dtype=bool) for _ in dzs]
+        own = np.repeat(np.asarray(idx, dtype=int), sizes)
+        dz = np.concatenate(dzs)
+        quad = np.stack([dz[:, 0] ** 2, 2.0 * dz[:, 0] * dz[:, 1], dz[:, 1] ** 2], axis=1)
+        X = self.Xc[own] + (self.V[own] @ dz[..., None])[..., 0] + 0.5 * (self.X2[own] @ quad[..., None])[..., 0]
+        kd = np.array([self.opts[i].kind for i in idx])[np.repeat(np.arange(len(idx)), sizes)]
+        sk = np.array([self.opts[i].stick for i in idx])[np.repeat(np.arange(len(idx)), sizes)]
+        stk, _, _ = _masks(gr, kd, sk)
+        K = len(X)
+        C = (X[:, :6] @ gr.Gt).reshape(K, m, 4)
+        z = C[..., 1:]
+        nz = np.maximum(np.sqrt((z * z).sum(2)), 1e-300)
+        live = kd != _N
+        fn = np.where(live, X[:, 8 : 8 + m] * (gr.f_max if gr.l1 else 1.0), 0.0)
+        slide = live & ~stk
+        fr = np.where(slide[..., None], (gr.mu * fn / nz)[..., None] * z, X[:, 8 + m :].reshape(K, m, 3))
+        ok_in = np.all(np.isfinite(X), axis=1) & np.all(fn >= 0, axis=1)
+        F, ok = _project(gr, fn, fr, slide, kd == _P)
+        ok &= ok_in
+        return F[ok], np.split(ok, np.cumsum(sizes)[:-1])
 
 
 def _rings(radii, per_ring):
@@ -957,21 +1121,19 @@ def _rings(radii, per_ring):
     return np.concatenate(out)
 
 
-def _support_points(gr, dirs, duals, eps=1e-4):
-    """Points of W_int maximising u . x for unit directions dirs (k, 3), and upper bounds.
+def _support_points(gr, dirs, duals):
+    """Points of W_int near the support points of unit directions dirs (k, 3), and upper bounds.
 
-    Smoothed solves warm-started from the nearest known dual points (n, 6), through the
-    smoothing levels ``SUPPORT_LEVELS`` down to ``eps`` (the points then lie within about
-    ``eps * f_max`` per finger of the boundary). Returns
-    points (j, 3), the exact support values (k,) (upper bounds of Q) and the dual points.
+    Smoothed solves through SUPPORT_LEVELS warm-started from the nearest known dual points
+    (n, 6), their finger forces moved to zero net moment (`_project`; within about
+    ``SUPPORT_LEVELS[-1] * f_max`` per finger of the boundary). Returns points (j, 3), the exact
+    support values (k,) (upper bounds of Q) and the dual points.
     """
     lam0 = duals[np.argmax(duals[:, :3] @ dirs.T, axis=0), 3:]
     W = np.concatenate([dirs, lam0], axis=1)
-    for level in SUPPORT_LEVELS:
-        W, _, grad = _newton_smooth(gr, W, level, "lam", max_iter=4 if level > eps else 20)
-        if level <= eps:
-            break
-    return _valid_points(gr, grad), _exact_value(gr, W), W
+    for eps in SUPPORT_LEVELS:
+        W, _, _ = _newton_smooth(gr, W, eps, "lam", max_iter=SUPPORT_STEPS, gtol=FAR_GTOL)
+    return _smoothed_points(gr, W, SUPPORT_LEVELS[-1]), _exact_value(gr, W), W
 
 
 def _local_minima(values, count):
@@ -1011,33 +1173,31 @@ class _Search:
     def local(self, W, smoothed=False, eps_levels=None):
         """Local minima of h on the sphere from dual points W (k, 6), polished.
 
-        Smooths at EPS_COARSE (unless ``smoothed``) and polishes the best row (with
-        ``all_minima``, also the rows in other directions within CHART_SPAN of it); where no
-        structure verifies, smooths further (EPS_CLASSIFY) and tries again.
+        Smooths at EPS_COARSE (unless ``smoothed``) and polishes, together, the best row and
+        the rows in other directions within MINIMA_SPAN of it (other minima the lower bound
+        needs); where no structure verifies, smooths further (EPS_CLASSIFY) and tries again.
         """
         gr = self.gr
         found = []
         for level, eps in enumerate(((EPS_COARSE,) + EPS_CLASSIFY) if eps_levels is None else eps_levels):
             if level or not smoothed:
-                W, _, grad = _newton_smooth(gr, W, eps, "sphere", free_tol=1e-4 if level == 0 else 1e-6, max_iter=30, prune=0.2)
+                W, _, grad = _newton_smooth(gr, W, eps, "sphere", free_tol=1e-4 if level == 0 else 1e-6, max_iter=SPHERE_STEPS if level == 0 else 30, prune=MINIMA_SPAN)
                 ex = self.offer(W, grad)
             else:
                 ex = self.offer(W)
             if self.best_val <= ZERO_TOL * gr.f_max:
                 return
-            # the best row, then rows in other directions within CHART_SPAN (other minima
-            # the lower bound needs) when all_minima, else only while nothing verified
+            U = W[:, :3] / np.linalg.norm(W[:, :3], axis=1, keepdims=True)
+            known = [o.W[:3] for o in self.optima]
+            picked = []
             for k in np.argsort(ex, kind="stable"):
-                if ex[k] > ex.min() * (1 + CHART_SPAN):
+                if ex[k] > ex.min() * (1 + MINIMA_SPAN):
                     break
-                u = W[k, :3] / np.linalg.norm(W[k, :3])
-                if any(u @ o.W[:3] > np.cos(0.05) for o in found + self.optima):
+                if any(U[k] @ v > np.cos(0.05) for v in known):
                     continue
-                if found and not self.all_minima:
-                    break
-                cand = _polish(gr, W[k], eps)
-                if cand is not None:
-                    found.append(cand)
+                picked.append(k)
+                known.append(U[k])
+            found = [c for c in _polish(gr, W[picked], eps) if c is not None] if picked else []
             if found:
                 break
         for cand in found:
@@ -1064,8 +1224,8 @@ def _minimise(gr, all_minima=True):
     """
     S = _Search(gr)
     S.all_minima = all_minima
-    W0 = np.concatenate([_COARSE, np.zeros_like(_COARSE)], axis=1)
-    W0, val0, _ = _newton_smooth(gr, W0, EPS_COARSE, "lam", max_iter=COARSE_STEPS)
+    W0 = np.concatenate([_COARSE, _COARSE @ gr.lam0.T], axis=1)
+    W0, val0, _ = _newton_smooth(gr, W0, EPS_COARSE, "lam", max_iter=COARSE_STEPS, gtol=FAR_GTOL)
     coarse = S.offer(W0)
     S.local(W0[_local_minima(val0, SEARCH_STARTS)])
     k = int(np.argmin(coarse))
@@ -1075,65 +1235,81 @@ def _minimise(gr, all_minima=True):
     return S
 
 
+def _ring_offsets(o, best, tol):
+    """Offsets (j, 2) of the rings around minimiser o: the first at ``2 sqrt(s + tol) q``,
+    ``s`` its excess over the best value (a higher minimum needs no fine rings), then the
+    CHART_RADII rings farther out."""
+    slack = max(o.value / best - 1.0, 0.0)
+    r0 = 2.0 * np.sqrt(slack + tol)
+    radii = [r0] + [r for r in CHART_RADII[1:] if r > 1.5 * r0]
+    return _rings(o.value * np.array(radii), CHART_PER_RING)
+
+
 def _lower_bound(gr, S, tol):
     """q_lower: the inradius of the hull of the points of W_int, refined where it falls short.
 
-    Around each verified minimum within CHART_SPAN of the best, boundary points of its
-    structure on rings (`_chart_points`). Then, up to MAX_BRACKET_ROUNDS times, for the
-    facets closer than ``q_upper * (1 - tol)``: near a known minimum, the boundary point above
-    the facet's centroid; elsewhere the support points in the facets' normal directions, and
-    where those come within CHART_SPAN of the best value, a local search there (another
-    minimum gets its own rings). The search state S is updated (a better
-    minimum found here lowers its best value).
+    The points: those met in the search, the coarse map converged (far field), and rings of
+    boundary points around every verified local minimum within MINIMA_SPAN of the best
+    (`_Charts`). Then, up to MAX_BRACKET_ROUNDS times, for the facets closer than
+    ``q_upper * (1 - tol)``: near a ringed minimum, the boundary point above the facet's
+    centroid (solved exactly, `_chart_points`); elsewhere points near the support points in
+    the facets' normal directions,
+    and where those come within MINIMA_SPAN of the best value away from the known minima
+    (LOW_SPAN near them), a local search there (a minimum found gets its own rings; a better one lowers q).
     """
-    charted = []
+    charts = _Charts(gr)
+    ringed = []
 
-    def chart_new():
-        out = []
-        for o in sorted(S.optima, key=lambda o: o.value):
-            if len(charted) >= CHART_MAX:
-                break
-            if o.value <= S.best_val * (1 + CHART_SPAN) and not any(o is c for c in charted):
-                charted.append(o)
-                radii = o.value * np.array(CHART_RADII)
-                radii[0] = 2.0 * np.sqrt(tol) * o.value
-                out.append(_chart_points(gr, o, _rings(radii, CHART_PER_RING))[0])
-        return out
+    def ring_new():
+        new = [o for o in sorted(S.optima, key=lambda o: o.value)
+               if o.value <= S.best_val * (1 + MINIMA_SPAN) and not any(o is c for c in ringed)][: CHART_MAX - len(ringed)]
+        if not new:
+            return []
+        idx = charts.add(new)
+        ringed.extend(new)
+        return [charts.points(idx, [_ring_offsets(o, S.best_val, tol) for o in new])[0]]
 
-    W0, _, grad = _newton_smooth(gr, S.coarse, EPS_COARSE, "lam", max_iter=25)
-    S.offer(W0, grad)
-    pts = np.concatenate(S.points + chart_new())
-    q_lower, normals, dist, centroids = _inradius(pts)
-    isolated = all(o.isolated for o in charted)
+    pts = np.concatenate(S.points + [_smoothed_points(gr, S.coarse, EPS_COARSE)] + ring_new())
+    q_lower, normals, dist, centroids = _inradius(pts, 0.5 * S.best_val)
+    isolated = all(o.isolated for o in ringed)
     for _ in range(MAX_BRACKET_ROUNDS if isolated else 0):
         target = S.best_val * (1 - tol)
         if normals is None or q_lower >= target:
             break
-        bad = np.argsort(dist)[:16]
+        bad = np.argsort(dist)[:BAD_FACETS]
         bad = bad[dist[bad] < target]
         new, far = [], np.ones(len(bad), dtype=bool)
-        for o in charted:
+        near_idx, near_dz, near_sel = [], [], []
+        for j, o in enumerate(ringed):
             near = far & ((normals[bad] @ o.W[:3]) > np.cos(NEAR_ANGLE))
             if np.any(near):
                 B = _tangent_basis(o.W[None, :3])[0]
-                cp, done = _chart_points(gr, o, (centroids[bad[near]] - o.point) @ B)
-                new.append(cp)
-                far[np.flatnonzero(near)[done]] = False
+                near_idx.append(j)
+                near_dz.append((centroids[bad[near]] - o.point) @ B)
+                near_sel.append(np.flatnonzero(near))
+                far[near] = False
+        if near_idx:  # exact boundary points (the expansion is what left these facets short)
+            cp, dones = _chart_points(gr, [ringed[j] for j in near_idx], near_dz)
+            new.append(cp)
+            for sel, dn in zip(near_sel, dones):
+                far[sel[~dn]] = True
         if np.any(far):
             dirs = normals[bad[far]]
             sp, values, Ws = _support_points(gr, dirs, np.concatenate(S.duals))
             new.append(sp)
             S.duals.append(Ws)
-            low = values < S.best_val * (1 + CHART_SPAN)
+            known = np.array([o.W[:3] for o in S.optima]).reshape(-1, 3)
+            away = (dirs @ known.T).max(axis=1, initial=-1.0) < np.cos(NEAR_ANGLE)
+            low = (values < S.best_val * (1 + MINIMA_SPAN)) & away | (values < S.best_val * (1 + LOW_SPAN))
             if np.any(low):  # near another minimum: find it, then ring it too
                 n_opt = len(S.optima)
                 S.local(Ws[low])
-                new += chart_new() + S.points[-1:]
+                new += ring_new() + S.points[-1:]
                 if len(S.optima) == n_opt and np.any(values[low] < S.best_val):
                     S.offer(Ws[low])
         pts = np.concatenate([pts] + new)
-        q_lower, normals, dist, centroids = _inradius(pts)
-        isolated = all(o.isolated for o in charted)
+        q_lower, normals, dist, centroids = _inradius(pts, 0.5 * S.best_val)
+        isolated = all(o.isolated for o in ringed)
         if not isolated:
             break
     return min(q_lower, S.best_val), isolated
@@ -1162,6 +1338,24 @@ def _quality(gr, tol):
         else:
             reason = f"lower bound capped after {MAX_BRACKET_ROUNDS} refinement rounds"
     return Quality(float(q_upper), float(q_lower), float(q_upper), -u_best, reason)
+
+
+def _radial(gr, a):
+    """Radial function of W_int along the unit vector a (3,): smoothed, then exact."""
+    fixed = a[None]
+    W = np.concatenate([a, np.zeros(3)])[None]
+    best = np.inf
+    for eps in (EPS_COARSE,) + EPS_CLASSIFY + (1e-8,):
+        W, _, grad = _newton_smooth(gr, W, eps, "radial", fixed=fixed, tol=1e-15, max_iter=40)
+        best = min(best, float(_exact_value(gr, W)[0]))
+        if best <= ZERO_TOL * gr.f_max:
+            return 0.0
+        if eps >= EPS_CLASSIFY[-1]:
+            opt = _polish(gr, W, eps, mode="radial", a=fixed)[0]
+            if opt is not None:
+                return float(min(opt.point @ a, opt.value))
+    # no structure verified: the dual value at the finest smoothing (within ~1e-8 f_max)
+    return float(best)
 
 
 def _degenerate_gravity(points, center):
@@ -1270,24 +1464,6 @@ def max_weight(direction, points, normals, e_n, *, mu, f_max, center, gws="linf"
         return 0.0
     gr = _make_grasp(points, normals, _default_t1(normals), e_n, center, mu, f_max, l1)
     return _radial(gr, -d)
-
-
-def _radial(gr, a):
-    """Radial function of W_int along the unit vector a (3,): smoothed, then exact."""
-    fixed = a[None]
-    W = np.concatenate([a, np.zeros(3)])[None]
-    best = np.inf
-    for eps in (EPS_COARSE,) + EPS_CLASSIFY + (1e-8,):
-        W, _, grad = _newton_smooth(gr, W, eps, "radial", fixed=fixed, tol=1e-15, max_iter=40)
-        best = min(best, float(_exact_value(gr, W)[0]))
-        if best <= ZERO_TOL * gr.f_max:
-            return 0.0
-        if eps >= EPS_CLASSIFY[-1]:
-            opt = _polish(gr, W[0], eps, mode="radial", a=a)
-            if opt is not None:
-                return float(min(opt.point @ a, opt.value))
-    # no structure verified: the dual value at the finest smoothing (within ~1e-8 f_max)
-    return float(best)
 
 
 # ------------------------------------------------------------------- classical comparisons
