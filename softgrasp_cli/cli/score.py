@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import sys
 from pathlib import Path
 
@@ -30,6 +31,7 @@ from . import options
               help="Exit 1 when a candidate is unstable (not ok, or q <= mg) or has status error (repeatable).")
 @click.option("--progress/--no-progress", default=None,
               help="Progress bar on stderr (default: when stderr is a terminal).")
+@click.option("-q", "--quiet", is_flag=True, help="No progress bar and no warnings on stderr.")
 @click.option("--compare", multiple=True, type=click.Choice(["linearised", "ferrari-canny"]),
               help="Also report a classical measure: q_linearised (Q with polyhedral cones) or "
                    "epsilon (Ferrari-Canny) (repeatable).")
@@ -41,7 +43,7 @@ from . import options
               help="Torque scale (m) of --compare ferrari-canny [default: the object's largest radius about its centre of mass].")
 @click.pass_context
 def score(ctx, files, output, fmt, overrides, workers, resume, overwrite, fail_on, progress,
-          compare, edges, soft_samples, torque_length) -> None:
+          quiet, compare, edges, soft_samples, torque_length) -> None:
     """Score every candidate of FILES (YAML or JSON; '-' reads stdin).
 
     Records come in input order, one per candidate. Exit status: 0 done, 1 a --fail-on
@@ -74,8 +76,10 @@ def score(ctx, files, output, fmt, overrides, workers, resume, overwrite, fail_o
     done = _already_written(out_path, jobs) if resume and out_path.exists() else 0
     n_fingers = max((_finger_count(job) for job in jobs), default=0)
     show = progress if progress is not None else sys.stderr.isatty()
-    if ctx.find_root().params.get("quiet"):
+    if quiet or ctx.find_root().params.get("quiet"):
         show = False
+    if quiet:
+        logging.getLogger("softgrasp_cli").setLevel(logging.ERROR)
 
     failed = set()
     try:
