@@ -663,7 +663,7 @@ def _number(value, where: str) -> float:
         x = float(value)
     except OverflowError:
         raise _Invalid(where, f"must be a finite number, got an integer too large "
-                              f"for a float") from None
+                              "for a float") from None
     if not math.isfinite(x):
         raise _Invalid(where, f"must be a finite number, got {x}")
     return x

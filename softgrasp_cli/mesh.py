@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from . import graph, tolerances
+from . import graph
 from .collision import MeshBVH
 
 #: Scale of each accepted ``units`` value to metres.

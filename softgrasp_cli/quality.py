@@ -99,6 +99,17 @@ NEAR_ANGLE = 0.45
 #: Cap on the refinement rounds of the lower bound, and facets refined per round.
 MAX_BRACKET_ROUNDS = 4
 BAD_FACETS = 24
+#: A verified minimum within LOW_SPAN of the best whose boundary piece is curved, in some
+#: tangent direction, to within this fraction of the ball of radius Q (``|1 - Q kappa| <
+#: FLAT_TOL``, ``kappa`` a principal curvature: h is nearly constant along a curve of
+#: directions, as for a near-symmetric grasp) leaves the lower bound unrefined: the hull
+#: would need hundreds of points along that valley. (Grasps whose bracket closes have
+#: ``|1 - Q kappa| > 0.06``; 20 um off symmetric about the centre of mass gives ~1e-3.)
+FLAT_TOL = 1e-2
+#: The valley must run within this (cosine) of orthogonal to the fingers' axis, and is
+#: searched from this many directions on each of its two circles.
+VALLEY_AXIS_TOL = 0.05
+VALLEY_SAMPLES = 16
 #: Smoothing levels and Newton steps (each) of the support solves of the refinement.
 SUPPORT_LEVELS = (1e-2, 1e-3, 1e-4)
 SUPPORT_STEPS = 12
@@ -1084,6 +1095,20 @@ class _Charts:
         self.E1, self.E2 = np.concatenate([self.E1, e1]), np.concatenate([self.E2, e2])
         return list(range(len(self.opts) - k, len(self.opts)))
 
+    def flatness(self, i):
+        """``min |1 - value * kappa|`` over the principal curvatures ``kappa`` of the boundary
+        piece at minimiser ``i`` (the Gauss map's derivative ``du / dzeta`` of the expansion,
+        in the basis (e1, e2)): near 0 where h is nearly constant along a tangent direction,
+        and that direction (3,) (unit, orthogonal to u*)."""
+        B = np.stack([self.E1[i], self.E2[i]], axis=1)
+        S = B.T @ self.V[i, :3, :]
+        if not np.all(np.isfinite(S)):
+            return np.inf, B[:, 0]
+        kap, vec = np.linalg.eigh(0.5 * (S + S.T))
+        flat = np.abs(1.0 - self.opts[i].value * kap)
+        j = int(np.argmin(flat))
+        return float(flat[j]), B @ vec[:, j]
+
     def points(self, idx, dzs):
         """Points (j, 3) for offsets dzs[i] (j_i, 2) around minimisers ``idx[i]``, and which
         offsets gave one (bool arrays)."""
@@ -1245,6 +1270,48 @@ def _ring_offsets(o, best, tol):
     return _rings(o.value * np.array(radii), CHART_PER_RING)
 
 
+def _valley(gr, S, charts):
+    """Whether h has a nearly flat valley of directions at a ringed minimum (`_Charts.flatness`
+    below FLAT_TOL, within LOW_SPAN of the best) of a two-finger grasp, the valley running
+    around the fingers' axis ``a`` (its direction orthogonal to ``a``): a near-symmetric
+    grasp, whose minimisers nearly form the two circles ``u . a = +-c`` of the symmetric one.
+    Then the lowest minima along those circles are found (local searches from VALLEY_SAMPLES
+    directions on each, which may lower q) and True is returned; else False, nothing done.
+    """
+    if gr.m != 2:
+        return False
+    a = gr.G[0, 0, :3] - gr.G[1, 0, :3]
+    if np.linalg.norm(a) < 1.0:  # pads not opposed
+        return False
+    a = a / np.linalg.norm(a)
+    hit = None
+    for i, o in enumerate(charts.opts):
+        if o.value > S.best_val * (1 + LOW_SPAN):
+            continue
+        flat, t = charts.flatness(i)
+        if flat < FLAT_TOL and abs(t @ a) < VALLEY_AXIS_TOL:
+            hit = o
+            break
+    if hit is None:
+        return False
+    u = hit.W[:3] / np.linalg.norm(hit.W[:3])
+    ca = abs(float(u @ a))
+    b1 = u - (u @ a) * a
+    if ca > 0.99 or np.linalg.norm(b1) < 1e-3:
+        return False
+    b1 = b1 / np.linalg.norm(b1)
+    b2 = np.cross(a, b1)
+    th = 2.0 * np.pi * np.arange(VALLEY_SAMPLES) / VALLEY_SAMPLES
+    ring = np.sqrt(1.0 - ca * ca) * (np.cos(th)[:, None] * b1 + np.sin(th)[:, None] * b2)
+    dirs = np.concatenate([ca * a + ring, -ca * a + ring])
+    duals = np.concatenate(S.duals)
+    lam0 = duals[np.argmax(duals[:, :3] @ dirs.T, axis=0), 3:]
+    W = np.concatenate([dirs, lam0], axis=1)
+    W, _, _ = _newton_smooth(gr, W, EPS_COARSE, "lam", max_iter=COARSE_STEPS, gtol=FAR_GTOL)
+    S.local(W)
+    return True
+
+
 def _lower_bound(gr, S, tol):
     """q_lower: the inradius of the hull of the points of W_int, refined where it falls short.
 
@@ -1272,9 +1339,17 @@ def _lower_bound(gr, S, tol):
     pts = np.concatenate(S.points + [_smoothed_points(gr, S.coarse, EPS_COARSE)] + ring_new())
     q_lower, normals, dist, centroids = _inradius(pts, 0.5 * S.best_val)
     isolated = all(o.isolated for o in ringed)
+    valley = False
     for _ in range(MAX_BRACKET_ROUNDS if isolated else 0):
         target = S.best_val * (1 - tol)
         if normals is None or q_lower >= target:
+            break
+        n_pts = len(S.points)
+        if _valley(gr, S, charts):  # its minima found and ringed; the hull would need hundreds of points
+            valley = True
+            pts = np.concatenate([pts] + S.points[n_pts:] + ring_new())
+            q_lower = _inradius(pts, 0.5 * S.best_val)[0]
+            isolated = all(o.isolated for o in ringed)
             break
         bad = np.argsort(dist)[:BAD_FACETS]
         bad = bad[dist[bad] < target]
@@ -1312,7 +1387,7 @@ def _lower_bound(gr, S, tol):
         isolated = all(o.isolated for o in ringed)
         if not isolated:
             break
-    return min(q_lower, S.best_val), isolated
+    return min(q_lower, S.best_val), isolated, valley
 
 
 def _quality(gr, tol):
@@ -1322,9 +1397,9 @@ def _quality(gr, tol):
         where = np.round(-u_best, 6).tolist()
         return Quality(0.0, 0.0, 0.0, -u_best, f"no zero-moment force resists gravity along {where}")
     if tol >= 1.0:  # no bracket asked for: the points met so far
-        q_lower, isolated = min(_inradius(np.concatenate(S.points))[0], S.best_val), True
+        q_lower, isolated, valley = min(_inradius(np.concatenate(S.points))[0], S.best_val), True, False
     else:
-        q_lower, isolated = _lower_bound(gr, S, tol)
+        q_lower, isolated, valley = _lower_bound(gr, S, tol)
     q_upper = S.best_val
     u_best = S.best_W[:3] / np.linalg.norm(S.best_W[:3])
     reason = None
@@ -1333,6 +1408,8 @@ def _quality(gr, tol):
     elif q_lower < q_upper * (1 - tol):
         if not isolated:
             reason = "minimisers form a curve of directions (e.g. a circle): the lower bound converges slowly and was capped"
+        elif valley:
+            reason = "minimisers nearly form a curve of directions (near-symmetric grasp): the lower bound was not refined"
         elif S.optimum() is None:
             reason = "no exact optimum verified: q is the best support value found"
         else:
