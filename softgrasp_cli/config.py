@@ -662,7 +662,7 @@ def _number(value, where: str) -> float:
     try:
         x = float(value)
     except OverflowError:
-        raise _Invalid(where, f"must be a finite number, got an integer too large "
+        raise _Invalid(where, "must be a finite number, got an integer too large "
                               "for a float") from None
     if not math.isfinite(x):
         raise _Invalid(where, f"must be a finite number, got {x}")
