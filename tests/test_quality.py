@@ -413,3 +413,20 @@ def test_linearised_quality_from_below():
     p2, n2, e2 = opposed()
     lin_sym = linearised_quality(p2, n2, np.tile([0.0, 1.0, 0.0], (2, 1)), e2, mu=MU, f_max=FMAX, center=ORIGIN, edges=64)
     assert lin_sym <= 12.72 and lin_sym > 0.995 * MU * FMAX / np.sqrt(MU**2 + 0.25)
+
+
+def test_near_symmetric_valley_is_reported_without_refining():
+    # two opposed pads 20 um off symmetric about the centre of mass: the minimisers nearly
+    # form two circles of directions; q is still the lowest minimum along them (the value the
+    # capped refinement rounds reached), the lower bound is left unrefined and says why
+    rng = np.random.default_rng(1)
+    a = rng.normal(size=3)
+    a /= np.linalg.norm(a)
+    p = np.array([0.05 * a, -0.05 * a]) + rng.normal(scale=2e-5, size=(2, 3))
+    n = np.array([-a, a])
+    e = np.array([0.0053, 0.0053]) * (1 + rng.normal(scale=1e-3, size=2))
+    q = grasp_quality(p, n, e, mu=0.8, f_max=15.0, center=ORIGIN)
+    assert rel_err(q.q, 12.714973936364522) < 1e-10
+    assert 0.0 < q.q_lower < q.q_upper == q.q
+    assert "near-symmetric" in q.reason
+    assert np.linalg.norm(q.worst_gravity) == pytest.approx(1.0, abs=1e-12)
