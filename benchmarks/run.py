@@ -149,7 +149,7 @@ def main(argv=None) -> dict:
         "repeats": repeats,
         "meshes": rows,
         "throughput_scan_130k": {"workers_1_per_s": tp1, "workers_2_per_s": tp2, "speedup": tp2 / tp1,
-                                 "candidates": len(many), "includes_mesh_preparation": True},
+                                 "candidates": len(many), "includes_mesh_preparation": False},
     }
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / "latest.json").write_text(json.dumps(result, indent=2) + "\n")
@@ -181,7 +181,7 @@ def _print(result: dict) -> None:
             print(f"  {r['mesh']:<12} h_max {x['h_max'] * 1e3:.4f} mm: {x['patch_faces']:.0f} faces, "
                   f"{x['patch_ms']:.2f} ms per candidate (x{x['patch_ms'] / spheres[0]['same_patch_faces']['patch_ms']:.2f})")
     t = result["throughput_scan_130k"]
-    print(f"throughput on scan-130k (whole pipeline, mesh preparation included): "
+    print(f"throughput on scan-130k (whole pipeline; mesh prepared beforehand, pool start-up included): "
           f"1 worker {t['workers_1_per_s']:.1f}/s, 2 workers {t['workers_2_per_s']:.1f}/s, x{t['speedup']:.2f}")
 
 
