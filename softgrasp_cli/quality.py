@@ -121,6 +121,8 @@ LOW_SPAN = 0.02
 FAR_GTOL = 1e-6
 
 _ALPHAS = np.array([1.0])
+
+_solve = np.linalg.solve
 _EYE3 = np.eye(3)
 
 
@@ -420,6 +422,7 @@ def _newton_smooth(gr, W, eps, mode, fixed=None, tol=1e-15, gtol=1e-13, max_iter
     delta = np.full(K, 1.0)
     active = np.ones(K, dtype=bool)
     freef = free.astype(float)
+    all_free, no_free = bool(free.all()), not free.any()
     B = None
     if moves and not sphere:
         B = _tangent_basis(fixed) * freef[:, None, None]
@@ -442,19 +445,24 @@ def _newton_smooth(gr, W, eps, mode, fixed=None, tol=1e-15, gtol=1e-13, max_iter
             rhs = np.empty((K, 3, 3))
             rhs[:, :, 0] = gl
             rhs[:, :, 1:] = np.swapaxes(Hxl, 1, 2)
-            Y = np.linalg.solve(Hll, rhs)
+            Y = _solve(Hll, rhs)
             dx = -_abs_inverse_2x2(Hxx - Hxl @ Y[:, :, 1:], gx - (Hxl @ Y[:, :, :1])[..., 0])
             dl = -(Y[:, :, 0] + (Y[:, :, 1:] @ dx[..., None])[..., 0])
             dec = -(gx * dx).sum(1) - (gl * dl).sum(1)
             d = np.concatenate([dx, dl], axis=1)
         else:
-            d = -np.linalg.solve(Hll, gl[..., None])[..., 0]
+            d = -_solve(Hll, gl[..., None])[..., 0]
             dec = -(gl * d).sum(1)
         nd = np.sqrt((d * d).sum(1))
         scale = np.minimum(1.0, delta / np.maximum(nd, 1e-300))
         d *= scale[:, None]
         dec *= scale
-        going = active & np.where(free, dec > row_tol, np.abs(gl).max(axis=1) > gtol * gr.f_max)
+        if all_free:
+            going = active & (dec > row_tol)
+        elif no_free:
+            going = active & (np.abs(gl).max(axis=1) > gtol * gr.f_max)
+        else:
+            going = active & np.where(free, dec > row_tol, np.abs(gl).max(axis=1) > gtol * gr.f_max)
         if prune is not None and it >= 8:
             fa = free & active
             if fa.any():
@@ -463,7 +471,7 @@ def _newton_smooth(gr, W, eps, mode, fixed=None, tol=1e-15, gtol=1e-13, max_iter
                 going &= ~fa | (val - dec <= val[fa].min() * (1.0 + prune))
         if it == max_iter - 1 or not going.any():
             break
-        trial = _retract(W, d, B, mode, _ALPHAS[:1])[:, 0]
+        trial = _retract1(W, d, B, mode)
         vt, gt, Ht = _smooth(gr, trial, eps, hess)
         ok = going & ((vt <= val - 0.1 * dec) | ((dec <= 1e-9 * np.abs(val)) & (vt <= val * (1 + 1e-12))))
         # trust region: a rejected step shrinks the row's trust length (its point and
@@ -492,6 +500,21 @@ def _abs_inverse_2x2(S, r):
     p1 = (cs * r[:, 0] + sn * r[:, 1]) / l1
     p2 = (-sn * r[:, 0] + cs * r[:, 1]) / l2
     return np.stack([cs * p1 - sn * p2, sn * p1 + cs * p2], axis=1)
+
+
+def _retract1(W, d, B, mode):
+    """`_retract` for the single step length 1: trial points (K, 6)."""
+    if mode == "lam":
+        out = W.copy()
+        out[:, 3:] += d
+        return out
+    u = W[:, :3] + (B @ d[:, :2, None])[..., 0]
+    if mode == "sphere":
+        u = u / np.sqrt((u * u).sum(1))[:, None]
+    out = np.empty_like(W)
+    out[:, :3] = u
+    out[:, 3:] = W[:, 3:] + d[:, 2:]
+    return out
 
 
 def _retract(W, d, B, mode, alphas):
@@ -633,7 +656,7 @@ def _solve_rows(J, R):
     minimum-norm least-squares step (regularised normal equations, batched)."""
     with np.errstate(all="ignore"):
         try:
-            d = np.linalg.solve(J, R[..., None])[..., 0]
+            d = _solve(J, R[..., None])[..., 0]
             if np.all(np.isfinite(d)) and np.all(np.abs(d) < 1e8):
                 return d
         except np.linalg.LinAlgError:
@@ -968,7 +991,9 @@ def _project(gr, fn, fr, slide, fix_fn, iters=6):
     """
     K, m, mu, f_max = len(fn), gr.m, gr.mu, gr.f_max
     mask = (~gr.pin_w).astype(float)[None]  # (1, m, 3)
-    A = np.swapaxes(gr.G[:, :, 3:], 1, 2)[None]  # (1, m, 3, 4): moment per unit (fn, fr)
+    A0 = gr.G[:, 0, 3:]  # (m, 3): moment per unit fn
+    A1 = gr.G[:, 1:, 3:]  # (m, 3, 3): per unit friction component (rows)
+    A1m = A1 * mask[0][:, :, None]
     fn = np.maximum(fn, 0.0)
     if not gr.l1:
         fn = np.minimum(fn, f_max)
@@ -987,20 +1012,20 @@ def _project(gr, fn, fr, slide, fix_fn, iters=6):
         if it == iters or not (res > 1e-13).any():
             break
         live = fn > 0
+        sl = slide & live
         om = fr / np.maximum(mu * fn, 1e-300)[..., None]
         Tb = _tangent_basis(np.where(slide[..., None], om, _Z1).reshape(-1, 3)).reshape(K, m, 3, 2) * mask[..., None]
-        # knob columns (K, m, 3, 4): normal force, then two tangents (sliding) or three components
-        cols = np.zeros((K, m, 3, 4))
-        dfn = np.where(slide[..., None], np.concatenate([np.ones((K, m, 1)), mu * om], axis=2), _E0)
-        cols[..., 0] = ((A @ dfn[..., None])[..., 0]) * (live & ~fix_fn)[..., None]
-        ct = (A[..., 1:] @ Tb) * (slide & live)[..., None, None]  # (K, m, 3, 2)
-        cs = A[..., 1:] * (mask * (~slide & live)[..., None])[:, :, None, :]  # (K, m, 3, 3)
-        cols[..., 1:3] = ct + cs[..., :2]
-        cols[..., 3] = cs[..., 2]
-        D = np.swapaxes(cols, 1, 2).reshape(K, 3, 4 * m)
-        N = D @ np.swapaxes(D, 1, 2)
+        # knob rows (K, m, 4, 3), their moments: normal force (along the cone when sliding),
+        # then two tangents (sliding) or the three friction components (sticking)
+        Dt = np.empty((K, m, 4, 3))
+        c0 = A0 + mu * (om[:, :, None, :] @ A1)[:, :, 0, :]
+        Dt[:, :, 0, :] = np.where(slide[..., None], c0, A0) * (live & ~fix_fn)[..., None]
+        Dt[:, :, 1:, :] = A1m * (live & ~slide)[..., None, None]
+        Dt[:, :, 1:3, :] += (np.swapaxes(Tb, 2, 3) @ A1) * sl[..., None, None]
+        Dt = Dt.reshape(K, 4 * m, 3)
+        N = np.swapaxes(Dt, 1, 2) @ Dt
         N += (1e-14 * (N[:, 0, 0] + N[:, 1, 1] + N[:, 2, 2]) + 1e-300)[:, None, None] * _EYE3
-        step = -(np.swapaxes(D, 1, 2) @ np.linalg.solve(N, M[..., None]))[..., 0].reshape(K, m, 4)
+        step = -(Dt @ _solve(N, M[..., None]))[..., 0].reshape(K, m, 4)
         fn_new = fn + step[..., 0]
         if not gr.l1:
             fix_fn = fix_fn | (fn_new >= f_max)
@@ -1029,9 +1054,9 @@ _Z1 = np.array([0.0, 0.0, 1.0])
 _E0 = np.array([1.0, 0.0, 0.0, 0.0])
 
 
-def _smoothed_points(gr, W, eps):
-    """Points of W_int from smoothed dual points W (K, 6): their finger forces (strictly
-    inside the friction sets), moved to zero net moment by `_project`."""
+def _smoothed_forces(gr, W, eps):
+    """Finger forces (normal (K, m), friction (K, m, 3)) of smoothed dual points W (K, 6),
+    strictly inside the friction sets."""
     K = len(W)
     C = (W @ gr.Gt).reshape(K, gr.m, 4)
     z = C[..., 1:]
@@ -1045,6 +1070,13 @@ def _smoothed_points(gr, W, eps):
         th = expit(g / eps)
     fn = gr.f_max * th
     fr = (gr.mu * fn / s)[..., None] * z
+    return fn, fr
+
+
+def _smoothed_points(gr, W, eps):
+    """Points of W_int from smoothed dual points W (K, 6): their finger forces (strictly
+    inside the friction sets), moved to zero net moment by `_project`."""
+    fn, fr = _smoothed_forces(gr, W, eps)
     F, ok = _project(gr, fn, fr, np.zeros(fn.shape, dtype=bool), np.zeros(fn.shape, dtype=bool))
     return F[ok]
 
@@ -1109,13 +1141,11 @@ class _Charts:
         j = int(np.argmin(flat))
         return float(flat[j]), B @ vec[:, j]
 
-    def points(self, idx, dzs):
-        """Points (j, 3) for offsets dzs[i] (j_i, 2) around minimisers ``idx[i]``, and which
-        offsets gave one (bool arrays)."""
+    def forces(self, idx, dzs):
+        """The finger forces read off the expansion for offsets dzs[i] (j_i, 2) around
+        minimisers ``idx[i]``, before `_project`: (fn, fr, slide, fix_fn, ok_in, sizes)."""
         gr, m = self.gr, self.gr.m
         sizes = [len(dz) for dz in dzs]
-        if not sum(sizes):
-            return np.zeros((0, 3)), [np.zeros(0, dtype=bool) for _ in dzs]
         own = np.repeat(np.asarray(idx, dtype=int), sizes)
         dz = np.concatenate(dzs)
         quad = np.stack([dz[:, 0] ** 2, 2.0 * dz[:, 0] * dz[:, 1], dz[:, 1] ** 2], axis=1)
@@ -1132,9 +1162,47 @@ class _Charts:
         slide = live & ~stk
         fr = np.where(slide[..., None], (gr.mu * fn / nz)[..., None] * z, X[:, 8 + m :].reshape(K, m, 3))
         ok_in = np.all(np.isfinite(X), axis=1) & np.all(fn >= 0, axis=1)
-        F, ok = _project(gr, fn, fr, slide, kd == _P)
+        return fn, fr, slide, kd == _P, ok_in, sizes
+
+    def points(self, idx, dzs):
+        """Points (j, 3) for offsets dzs[i] (j_i, 2) around minimisers ``idx[i]``, and which
+        offsets gave one (bool arrays)."""
+        sizes = [len(dz) for dz in dzs]
+        if not sum(sizes):
+            return np.zeros((0, 3)), [np.zeros(0, dtype=bool) for _ in dzs]
+        fn, fr, slide, fix_fn, ok_in, sizes = self.forces(idx, dzs)
+        F, ok = _project(self.gr, fn, fr, slide, fix_fn)
         ok &= ok_in
         return F[ok], np.split(ok, np.cumsum(sizes)[:-1])
+
+
+class _ProjectBatch:
+    """Sets of finger forces collected for one `_project` call (internal): `add` returns a
+    slot standing for the set's points, `resolve` replaces the slots of a list by them."""
+
+    def __init__(self, gr):
+        self.gr, self.sets = gr, []
+
+    def add(self, fn, fr, slide=None, fix_fn=None, ok_in=None):
+        z = np.zeros(fn.shape, dtype=bool)
+        self.sets.append((fn, fr, z if slide is None else slide, z if fix_fn is None else fix_fn,
+                          np.ones(len(fn), dtype=bool) if ok_in is None else ok_in))
+        return _Slot(len(self.sets) - 1)
+
+    def resolve(self, items):
+        if not self.sets:
+            return list(items)
+        cat = [np.concatenate([t[k] for t in self.sets]) for k in range(5)]
+        F, ok = _project(self.gr, *cat[:4])
+        ok &= cat[4]
+        cuts = np.cumsum([len(t[0]) for t in self.sets])[:-1]
+        parts = [f[o] for f, o in zip(np.split(F, cuts), np.split(ok, cuts))]
+        return [parts[x.k] if isinstance(x, _Slot) else x for x in items]
+
+
+@dataclass(frozen=True, slots=True)
+class _Slot:
+    k: int
 
 
 def _rings(radii, per_ring):
@@ -1154,11 +1222,19 @@ def _support_points(gr, dirs, duals):
     ``SUPPORT_LEVELS[-1] * f_max`` per finger of the boundary). Returns points (j, 3), the exact
     support values (k,) (upper bounds of Q) and the dual points.
     """
+    forces, values, W = _support_forces(gr, dirs, duals)
+    fn, fr = forces
+    F, ok = _project(gr, fn, fr, np.zeros(fn.shape, dtype=bool), np.zeros(fn.shape, dtype=bool))
+    return F[ok], values, W
+
+
+def _support_forces(gr, dirs, duals):
+    """`_support_points` before `_project`: the finger forces (fn, fr) instead of the points."""
     lam0 = duals[np.argmax(duals[:, :3] @ dirs.T, axis=0), 3:]
     W = np.concatenate([dirs, lam0], axis=1)
     for eps in SUPPORT_LEVELS:
         W, _, _ = _newton_smooth(gr, W, eps, "lam", max_iter=SUPPORT_STEPS, gtol=FAR_GTOL)
-    return _smoothed_points(gr, W, SUPPORT_LEVELS[-1]), _exact_value(gr, W), W
+    return _smoothed_forces(gr, W, SUPPORT_LEVELS[-1]), _exact_value(gr, W), W
 
 
 def _local_minima(values, count):
@@ -1327,16 +1403,37 @@ def _lower_bound(gr, S, tol):
     charts = _Charts(gr)
     ringed = []
 
-    def ring_new():
+    def ring_new(batch=None):
         new = [o for o in sorted(S.optima, key=lambda o: o.value)
                if o.value <= S.best_val * (1 + MINIMA_SPAN) and not any(o is c for c in ringed)][: CHART_MAX - len(ringed)]
         if not new:
             return []
         idx = charts.add(new)
         ringed.extend(new)
-        return [charts.points(idx, [_ring_offsets(o, S.best_val, tol) for o in new])[0]]
+        dzs = [_ring_offsets(o, S.best_val, tol) for o in new]
+        if batch is None:
+            return [charts.points(idx, dzs)[0]]
+        if not sum(len(dz) for dz in dzs):
+            return []
+        fn, fr, slide, fix_fn, ok_in, _ = charts.forces(idx, dzs)
+        return [batch.add(fn, fr, slide, fix_fn, ok_in)]
 
-    pts = np.concatenate(S.points + [_smoothed_points(gr, S.coarse, EPS_COARSE)] + ring_new())
+    # the far field and the first rings: their finger forces projected together (one batch)
+    fn, fr = _smoothed_forces(gr, S.coarse, EPS_COARSE)
+    slide, fix_fn = np.zeros(fn.shape, dtype=bool), np.zeros(fn.shape, dtype=bool)
+    ok_in = np.ones(len(fn), dtype=bool)
+    first = [o for o in sorted(S.optima, key=lambda o: o.value) if o.value <= S.best_val * (1 + MINIMA_SPAN)][:CHART_MAX]
+    if first:
+        idx = charts.add(first)
+        ringed.extend(first)
+        dzs = [_ring_offsets(o, S.best_val, tol) for o in first]
+        if sum(len(dz) for dz in dzs):
+            cf = charts.forces(idx, dzs)
+            fn, fr = np.concatenate([fn, cf[0]]), np.concatenate([fr, cf[1]])
+            slide, fix_fn = np.concatenate([slide, cf[2]]), np.concatenate([fix_fn, cf[3]])
+            ok_in = np.concatenate([ok_in, cf[4]])
+    F, ok = _project(gr, fn, fr, slide, fix_fn)
+    pts = np.concatenate(S.points + [F[ok & ok_in]])
     q_lower, normals, dist, centroids = _inradius(pts, 0.5 * S.best_val)
     isolated = all(o.isolated for o in ringed)
     valley = False
@@ -1368,10 +1465,11 @@ def _lower_bound(gr, S, tol):
             new.append(cp)
             for sel, dn in zip(near_sel, dones):
                 far[sel[~dn]] = True
+        batch = _ProjectBatch(gr)  # the finger forces of this round, projected together
         if np.any(far):
             dirs = normals[bad[far]]
-            sp, values, Ws = _support_points(gr, dirs, np.concatenate(S.duals))
-            new.append(sp)
+            (fn, fr), values, Ws = _support_forces(gr, dirs, np.concatenate(S.duals))
+            new.append(batch.add(fn, fr))
             S.duals.append(Ws)
             known = np.array([o.W[:3] for o in S.optima]).reshape(-1, 3)
             away = (dirs @ known.T).max(axis=1, initial=-1.0) < np.cos(NEAR_ANGLE)
@@ -1379,10 +1477,10 @@ def _lower_bound(gr, S, tol):
             if np.any(low):  # near another minimum: find it, then ring it too
                 n_opt = len(S.optima)
                 S.local(Ws[low])
-                new += ring_new() + S.points[-1:]
+                new += ring_new(batch) + S.points[-1:]
                 if len(S.optima) == n_opt and np.any(values[low] < S.best_val):
                     S.offer(Ws[low])
-        pts = np.concatenate([pts] + new)
+        pts = np.concatenate([pts] + batch.resolve(new))
         q_lower, normals, dist, centroids = _inradius(pts, 0.5 * S.best_val)
         isolated = all(o.isolated for o in ringed)
         if not isolated:
