@@ -161,6 +161,23 @@ def consistent_winding(faces, half: HalfEdges) -> np.ndarray:
     return faces
 
 
+def neighbour_pairs(indptr, indices, faces) -> tuple[np.ndarray, np.ndarray]:
+    """Every (face, neighbour) pair of some faces, flattened from the CSR lists.
+
+    Returns
+    -------
+    rows : (p,) int
+        Position in ``faces`` of each pair's face.
+    neighbours : (p,) int
+        The neighbour's face id.
+    """
+    faces = np.asarray(faces, dtype=np.int64)
+    starts = indptr[faces]
+    counts = indptr[faces + 1] - starts
+    offsets = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+    return np.repeat(np.arange(len(faces)), counts), indices[np.repeat(starts, counts) + offsets]
+
+
 def regions(indptr, indices, members) -> np.ndarray:
     """Connected regions of a face subset, walking the adjacency (paper Algorithm 1).
 
@@ -179,11 +196,7 @@ def regions(indptr, indices, members) -> np.ndarray:
     k = len(members)
     if k == 0:
         return np.zeros(0, dtype=np.int64)
-    starts, ends = indptr[members], indptr[members + 1]
-    counts = ends - starts
-    rows = np.repeat(np.arange(k), counts)
-    offsets = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
-    neighbours = indices[np.repeat(starts, counts) + offsets]
+    rows, neighbours = neighbour_pairs(indptr, indices, members)
     where = np.searchsorted(members, neighbours)
     where = np.minimum(where, k - 1)
     inside = members[where] == neighbours

@@ -320,11 +320,7 @@ def _visible(mesh, pressed: Projected, pieces, counts, parent, z_limit, frame, o
 
 def _folds(mesh, faces, frame, origin, z_limit) -> bool:
     """Whether a pressed face borders a face that does not face the pad within the band."""
-    indptr, indices = mesh.adjacency
-    starts, ends = indptr[faces], indptr[faces + 1]
-    counts = ends - starts
-    offsets = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
-    neighbours = indices[np.repeat(starts, counts) + offsets]
+    neighbours = graph.neighbour_pairs(*mesh.adjacency, faces)[1]
     away = neighbours[mesh.face_normals[neighbours] @ frame[0] >= -tolerances.FACING]
     if len(away) == 0:
         return False
