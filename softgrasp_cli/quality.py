@@ -59,6 +59,8 @@ from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, QhullError
 from scipy.special import expit
 
+from . import twofinger
+
 __all__ = ["Quality", "grasp_quality", "max_weight", "linearised_quality", "ferrari_canny"]
 
 #: Unit vectors (normals, pad axes, directions) may be off unit length by this much; they
@@ -116,6 +118,9 @@ SUPPORT_STEPS = 12
 #: A support value of the refinement within this fraction of the best starts a local search
 #: even near a known minimum (two minima can share a basin of the coarse map).
 LOW_SPAN = 0.02
+#: Two-finger grasps close their bracket (`twofinger`) to at most this relative width, also
+#: when ``tol`` asks for less: there q alone costs as much as the bracket.
+PAIR_TOL = 1e-6
 #: Net moment (relative to f_max) to which the coarse map is converged for the far-field
 #: points of the lower bound (`_project` then removes the rest).
 FAR_GTOL = 1e-6
@@ -1600,6 +1605,15 @@ def grasp_quality(points, normals, e_n, *, mu, f_max, center, gws="linf", tol=1e
         if g is None:
             g = normals[0].copy()
         return Quality(0.0, 0.0, 0.0, g, reason)
+    if len(points) == 2:  # the exact radial function and a certified triangulation
+        pair = twofinger.make_pair(points, normals, e_n, center, mu, f_max, l1)
+        found = None if pair is None else twofinger.pair_quality(pair, min(tol, PAIR_TOL))
+        if found is not None:
+            q, q_lower, q_upper, u = found
+            if q_upper <= ZERO_TOL * f_max:
+                where = np.round(-u, 6).tolist()
+                return Quality(0.0, 0.0, 0.0, -u, f"no zero-moment force resists gravity along {where}")
+            return Quality(q, q_lower, q_upper, -u, None)
     gr = _make_grasp(points, normals, _default_t1(normals), e_n, center, mu, f_max, l1)
     return _quality(gr, tol)
 
@@ -1637,6 +1651,11 @@ def max_weight(direction, points, normals, e_n, *, mu, f_max, center, gws="linf"
     l1 = _check_gws(gws)
     if _degenerate_reason(points, e_n) is not None:
         return 0.0
+    if len(points) == 2:
+        pair = twofinger.make_pair(points, normals, e_n, center, mu, f_max, l1)
+        w = None if pair is None else twofinger.weight_along(pair, -d)
+        if w is not None:
+            return w
     gr = _make_grasp(points, normals, _default_t1(normals), e_n, center, mu, f_max, l1)
     return _radial(gr, -d)
 

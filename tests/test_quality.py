@@ -216,11 +216,13 @@ def test_brute_force_lp(m, seed, gws):
     assert q.q_lower <= q.q <= q.q_upper
     gen = brute_generators(p, n, e, c, 240)
     slack = 0.03
-    # at the worst direction the inner LP value is below the proven upper bound, and close
+    # along the worst direction the inner LP's radial value is below the proven upper bound
+    # (at most the support value there, and the radial value for two fingers), and close
+    # (the radial value of the sampled set converges more slowly: more samples)
     u_star = -q.worst_gravity
-    h_star = brute_support(gen, m, u_star, gws == "l1")
-    assert h_star <= q.q_upper * (1 + 1e-9)
-    assert h_star >= q.q * (1 - slack)
+    r_star = brute_radial(brute_generators(p, n, e, c, 960), m, u_star, gws == "l1")
+    assert r_star <= q.q_upper * (1 + 1e-9)
+    assert r_star >= q.q * (1 - slack)
     # no sampled direction has a support clearly below q (q is the global minimum)
     dirs = fibonacci(150)
     h = np.array([brute_support(gen, m, d, gws == "l1") for d in dirs])

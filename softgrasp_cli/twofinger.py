@@ -1,0 +1,647 @@
+"""Q of a two-finger grasp: the exact radial function of W_int and a certified triangulation.
+
+Why a method of its own: with two fingers the zero-moment condition leaves, for a net force
+``t u`` along a fixed direction ``u``, only two unknowns (a squeeze ``s`` along the line of
+the contacts and a split ``sig`` of the torsion), so the radial function
+``rho(u) = max{t : t u in W_int}`` is a 3-variable second-order cone program that can be
+solved in closed form, for hundreds of directions in one batch of numpy operations.
+
+Radial problem (f_max = 1, lengths scaled to the grasp). With ``x = (t, s, sig)`` every
+finger quantity is linear in ``x``: finger ``i``'s local vector
+``y_i = (f_n, f_t . t1, f_t . t2, tau / e_n) = Y_i x``, ``Y_i`` (4, 3), whose first column
+depends linearly on ``u``. Its friction set is the cone ``C_i: |Z_i x| <= mu a_i . x``
+(``a_i``, ``Z_i`` the rows of ``Y_i``) and the force bound ``a_i . x <= 1`` (linf) or
+``(a_1 + a_2) . x <= 1`` (l1). The cones are homogeneous, so ``rho`` is the largest ratio
+``t / N(x)`` over rays of ``C_1 & C_2``, ``N = max(a_1 . x, a_2 . x)`` (linf) or
+``a_1 . x + a_2 . x`` (l1). The optimal ray is one of finitely many candidates:
+
+- a critical ray of the ratio on the boundary of one cone (``N`` one linear piece): the
+  boundary rays of ``C_i`` are ``Y_i^+ (1, mu w(phi))`` with ``w`` on a circle, so the
+  ratio is a quotient of first-degree trigonometric polynomials in ``phi``: closed form;
+- a kink ray of ``N`` (``a_1 . x = a_2 . x``, both fingers at f_max) on a cone's boundary:
+  closed form;
+- a ray on both cones' boundaries: the roots of a second-degree trigonometric polynomial,
+  bracketed on a fixed grid of ``phi`` and polished by Newton's method.
+
+The largest ratio over the feasible candidates (checked against every constraint) is
+``rho(u)``, and ``rho(u) u`` is a point of W_int.
+
+Bound. ``Q = min rho`` over the sphere. Tile the sphere by spherical triangles with the
+directions ``u_j`` at their vertices (refined where needed: the children of a triangle
+tile it, T-junctions allowed). The tetrahedron ``(0, rho_a u_a, rho_b u_b, rho_c u_c)`` is
+inside W_int (convex, contains 0), so along every direction of the triangle the radial
+function is at least the distance from 0 to the triangle of its three points. The least of
+those distances is ``q_lower``; the least ``rho_j`` is ``q_upper``. Triangles whose bound
+is short of ``q_upper (1 - tol)`` are subdivided, deeper the further short they are, until
+none is. The optimum at the best direction is verified by its KKT conditions, so
+``q_upper`` is exact to rounding; ``q`` is ``q_upper``, within ``tol`` of Q when the bracket
+closes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import nnls
+
+#: Constraint violation (relative to the finger's force scale) a candidate may have and
+#: still count as feasible: rounding.
+FEAS_TOL = 1e-10
+#: Subdivision: at most this many rounds, this many levels at once per triangle and this
+#: many directions in all (the grasp then goes back to the general solver).
+MAX_ROUNDS = 8
+MAX_DEPTH = 6
+MAX_DIRECTIONS = 6000
+#: The subdivision aims this many times tol below the current q_upper (which still falls
+#: as directions are added), so that a round seldom leaves a few triangles for the next.
+SPLIT_AIM = 2.0
+#: The local search's hexagon: first radius (rad), shrink per round, and the radius below
+#: which it stops (the minimiser is then known far better than the bracket needs).
+STENCIL_START = 0.08
+STENCIL_SHRINK = 0.1
+STENCIL_END = 1e-6
+#: Local minima of the first grid within this fraction of the lowest get a local search (at most BASINS).
+BASIN_SPAN = 0.02
+BASINS = 2
+MID_DIP = 0.25
+#: The bracket is closed to this share of tol, so that q (its upper end) is within tol of
+#: Q relative to Q itself, not only to q.
+BRACKET_SHARE = 0.9
+#: Starting triangulation: the icosahedron subdivided this many times (162 vertices).
+START_LEVEL = 2
+
+
+def _icosphere(level):
+    """Unit vertices (n, 3) and triangles (k, 3) of a subdivided icosahedron."""
+    g = (1.0 + 5.0**0.5) / 2.0
+    v = np.array([[-1, g, 0], [1, g, 0], [-1, -g, 0], [1, -g, 0], [0, -1, g], [0, 1, g],
+                  [0, -1, -g], [0, 1, -g], [g, 0, -1], [g, 0, 1], [-g, 0, -1], [-g, 0, 1]], dtype=float)
+    f = np.array([[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4],
+                  [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8],
+                  [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]])
+    v /= np.linalg.norm(v, axis=1, keepdims=True)
+    for _ in range(level):
+        v, f, _ = _split(v, f)
+    return v, f
+
+
+def _split(v, f):
+    """Split every triangle of f into four; new vertices on the edges' great-circle midpoints.
+
+    Returns vertices (old first), children (4k, 3) and the count of old vertices.
+    """
+    n = len(v)
+    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    key = np.sort(e, axis=1)
+    uniq, inv = np.unique(key[:, 0] * (n + 4 * len(f)) + key[:, 1], return_inverse=True)
+    a, b = uniq // (n + 4 * len(f)), uniq % (n + 4 * len(f))
+    mid = v[a] + v[b]
+    mid /= np.linalg.norm(mid, axis=1, keepdims=True)
+    k = len(f)
+    m = n + inv.reshape(3, k)
+    m01, m12, m20 = m
+    child = np.concatenate([
+        np.stack([f[:, 0], m01, m20], axis=1), np.stack([m01, f[:, 1], m12], axis=1),
+        np.stack([m20, m12, f[:, 2]], axis=1), np.stack([m01, m12, m20], axis=1)])
+    return np.concatenate([v, mid]), child, n
+
+
+def _generic_rotation():
+    """A fixed rotation (quaternion w, x, y, z below) turning the grid off the coordinate axes,
+    along which hand-made grasps put their symmetry axes: there the cones degenerate."""
+    w, x, y, z = np.array([0.9, 0.31, -0.27, 0.17]) / np.linalg.norm([0.9, 0.31, -0.27, 0.17])
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+_ICO_V, _ICO_F = _icosphere(START_LEVEL)
+_ICO_V = _ICO_V @ _generic_rotation().T
+for _a in (_ICO_V, _ICO_F):
+    _a.setflags(write=False)
+
+
+def _skew(a):
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+class Pair:
+    """Per-grasp constants of the radial problem (see the module docstring).
+
+    Built by `make_pair`, which returns None when the reduction does not apply (a point
+    contact, contacts that coincide, or both normals orthogonal to the contacts' line).
+    """
+
+    __slots__ = ("Yt", "Yt_flat", "Ys", "mu", "l1", "length", "f_max")
+
+    def __init__(self, Yt, Ys, mu, l1, length, f_max):
+        self.Yt, self.Ys, self.mu, self.l1, self.length, self.f_max = Yt, Ys, mu, l1, length, f_max
+        self.Yt_flat = np.ascontiguousarray(Yt.reshape(8, 3).T)  # u (3,) -> t-columns (8,)
+
+
+def make_pair(points, normals, e_n, center, mu, f_max, l1):
+    """`Pair` for two contacts, or None where the reduction does not apply."""
+    r = points - center
+    length = max(float(np.max(np.linalg.norm(r, axis=1))), float(np.max(e_n)), 1e-300)
+    r, e = r / length, e_n / length
+    d = r[1] - r[0]
+    dd = float(d @ d)
+    if dd < 1e-12 or e.min() < 1e-9:
+        return None
+    dh = d / np.sqrt(dd)
+    c = normals @ dh
+    ng2 = float(c @ c)
+    if ng2 < 1e-12:
+        return None
+    ng = np.sqrt(ng2)
+    # torsion-split mode: torsions (c_2, -c_1) / ng, forces +-g with d x g = -(torsion moment)
+    gam = np.array([c[1], -c[0]]) / ng
+    mvec = gam[0] * normals[0] + gam[1] * normals[1]
+    g = np.cross(d, mvec) / dd
+    # particular solution per unit t along u: torsions k c_i (least norm), f2 = Mf u
+    kappa = np.cross(r[0], dh) / ng2
+    Wm = -_skew(r[0]) - np.outer(c[0] * normals[0] + c[1] * normals[1], kappa)
+    Mf = -_skew(d) @ Wm / dd
+    f_t = [np.eye(3) - Mf, Mf]  # finger forces per unit t (as matrices acting on u)
+    f_s = [-dh, dh]
+    f_g = [-g, g]
+    Yt = np.zeros((2, 4, 3))
+    Ys = np.zeros((2, 4, 2))
+    for i in range(2):
+        n = normals[i]
+        t1 = _perp(n)
+        basis = np.stack([n, t1, np.cross(n, t1)])
+        Yt[i, :3] = basis @ f_t[i]
+        Yt[i, 3] = c[i] * kappa / e[i]
+        Ys[i, :3, 0] = basis @ f_s[i]
+        Ys[i, :3, 1] = basis @ f_g[i]
+        Ys[i, 3, 1] = gam[i] / e[i]
+    return Pair(Yt, Ys, float(mu), bool(l1), length, float(f_max))
+
+
+def _perp(n):
+    a = np.eye(3)[int(np.argmin(np.abs(n)))]
+    t = a - (a @ n) * n
+    return t / np.linalg.norm(t)
+
+
+def _cross(a, b):
+    """Row-wise cross products of (..., 3) arrays (np.cross costs more at these sizes)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out
+
+
+def _trig1_roots(P, Q, S):
+    """Both phi (..., 2) with P cos + Q sin + S = 0 (NaN where none)."""
+    w = np.arccos(-S / np.hypot(P, Q))
+    base = np.arctan2(Q, P)
+    return np.stack([base + w, base - w], axis=-1)
+
+
+def radial(pr, U):
+    """Radial function of W_int along the unit rows of U (N, 3).
+
+    Returns
+    -------
+    rho : (N,) float
+        ``max{t : t u in W_int}`` in newtons (0 where only t = 0 is feasible).
+    x : (N, 3) float
+        The optimal ``(t, s, sig)`` (scaled units, f_max = 1).
+    valid : (N,) bool
+        False where a cone degenerates along u (its rays cannot be parametrised there; a
+        grasp's symmetry axis, for instance): rho is then only a lower bound.
+    """
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        return _radial(pr, U)
+
+
+def _radial(pr, U):
+    N, mu = len(U), pr.mu
+    Y = np.empty((N, 2, 4, 3))
+    Y[..., 0] = (U @ pr.Yt_flat).reshape(N, 2, 4)
+    Y[..., 1:] = pr.Ys
+    Yf = Y.reshape(2 * N, 4, 3)  # row 2n + i: finger i along direction n
+    # boundary rays of each cone: y = (1, mu w), w on the circle nu0 + mu nu'.w = 0, |w| = 1,
+    # nu the normal of the image of Y in R^4 (cofactors), x = Y^+ y
+    r0, r1, r2, r3 = Yf[:, 0], Yf[:, 1], Yf[:, 2], Yf[:, 3]
+    c23 = _cross(r2, r3)
+    nu0 = (r1 * c23).sum(1)
+    nup = np.empty((2 * N, 3))
+    nup[:, 0] = -(r0 * c23).sum(1)
+    nup[:, 1] = (r0 * _cross(r1, r3)).sum(1)
+    nup[:, 2] = -(r0 * _cross(r1, r2)).sum(1)
+    nn = np.sqrt((nup * nup).sum(1))
+    nh = nup / nn[:, None]
+    h = -nu0 / (mu * nn)
+    rad = np.sqrt(1.0 - h * h)  # NaN where the cone is only its apex (|h| > 1)
+    Bm = np.empty((2 * N, 3, 3))
+    Bm[:, :, 0] = nh
+    Bm[:, :, 1] = _perp_rows(nh)
+    Bm[:, :, 2] = _cross(nh, Bm[:, :, 1])
+    YT = np.swapaxes(Yf, 1, 2)
+    Yp = _inv3(YT @ Yf) @ YT  # (2N, 3, 4)
+    valid = np.isfinite(Yp[:, 0, 0]).reshape(N, 2).all(axis=1)
+    T = Yp[:, :, 1:] @ Bm
+    X = np.empty((2 * N, 3, 3))  # terms (1, cos, sin) x components (t, s, sig)
+    X[:, 0] = Yp[:, :, 0] + (mu * h)[:, None] * T[:, :, 0]
+    X[:, 1] = (mu * rad)[:, None] * T[:, :, 1]
+    X[:, 2] = (mu * rad)[:, None] * T[:, :, 2]
+    a = Y[:, :, 0, :]  # (N, 2, 3): normal-force rows
+    aT = np.repeat(np.swapaxes(a, 1, 2), 2, axis=0)  # (2N, 3, 2)
+    den = X @ aT  # (2N, 3 terms, 2 fingers)
+    num = X[:, :, 0]
+    if pr.l1:
+        d = den.sum(2)
+        P = (num[:, 2] * d[:, 0] - num[:, 0] * d[:, 2])[:, None]
+        Q = (num[:, 0] * d[:, 1] - num[:, 1] * d[:, 0])[:, None]
+        S = (num[:, 2] * d[:, 1] - num[:, 1] * d[:, 2])[:, None]
+    else:
+        kink = den[:, :, 0] - den[:, :, 1]
+        A, B, C = num[:, 0, None], num[:, 1, None], num[:, 2, None]
+        D, E, F = den[:, 0], den[:, 1], den[:, 2]
+        P = np.concatenate([C * D - A * F, kink[:, 1, None]], axis=1)
+        Q = np.concatenate([A * E - B * D, kink[:, 2, None]], axis=1)
+        S = np.concatenate([C * E - B * F, kink[:, 0, None]], axis=1)
+    phi = _trig1_roots(P, Q, S).reshape(N, -1)  # cone 1's then cone 2's angles
+    k1 = phi.shape[1] // 2
+    phi = np.concatenate([phi, _two_cone_roots(mu, X[0::2], Y[:, 1])], axis=1)
+    Xn = X.reshape(N, 2, 3, 3)
+    Xsel = np.concatenate([np.repeat(Xn[:, :1], k1, axis=1), np.repeat(Xn[:, 1:], k1, axis=1),
+                           np.repeat(Xn[:, :1], 4, axis=1)], axis=1)  # (N, K, 3, 3)
+    rays = Xsel[:, :, 0] + np.cos(phi)[..., None] * Xsel[:, :, 1] + np.sin(phi)[..., None] * Xsel[:, :, 2]
+    # every constraint at every candidate ray
+    yy = rays @ Y.transpose(0, 3, 1, 2).reshape(N, 3, 8)  # (N, K, 8)
+    fn = yy[:, :, 0::4]
+    z1, z2 = yy[:, :, 1:4], yy[:, :, 5:8]
+    zz = np.stack([np.sqrt((z1 * z1).sum(2)), np.sqrt((z2 * z2).sum(2))], axis=2)
+    tolr = FEAS_TOL * (np.abs(fn) + zz)
+    feas = ((fn >= -tolr) & (zz <= mu * fn + tolr)).all(2)
+    norm = fn.sum(2) if pr.l1 else fn.max(2)
+    ratio = rays[:, :, 0] / norm
+    ratio = np.where(feas & (norm > 0.0) & np.isfinite(ratio), ratio, -np.inf)
+    k = np.argmax(ratio, axis=1)
+    idx = np.arange(N)
+    best = ratio[idx, k]
+    pos = best > 0.0
+    rho = np.where(pos, best, 0.0)
+    xbest = np.where(pos[:, None], rays[idx, k] / np.where(pos, norm[idx, k], 1.0)[:, None], 0.0)
+    return pr.f_max * rho, xbest, valid
+
+
+def _two_cone_roots(mu, X, Yo):
+    """phi (N, 4) on cone 1's boundary rays X (N, 3 terms, 3) where cone 2 (rows Yo (N, 4, 3))
+    is met: the roots of a second-degree trigonometric polynomial, a quartic in tan(phi / 2)
+    solved in closed form and polished by Newton's method in phi. A complex root gives its
+    real part (a candidate that the feasibility check then judges), so none is lost."""
+    V = X @ np.swapaxes(Yo, 1, 2)  # (N, 3 terms, 4): cone 2's local vector along the rays
+    Vm = V.copy()
+    Vm[:, :, 0] *= -mu * mu
+    p = Vm @ np.swapaxes(V, 1, 2)  # (N, 3, 3): |V'|^2 - mu^2 V0^2 as a quadratic form
+    c0 = p[:, 0, 0] + 0.5 * (p[:, 1, 1] + p[:, 2, 2])
+    c1, s1 = 2.0 * p[:, 0, 1], 2.0 * p[:, 0, 2]
+    c2, s2 = 0.5 * (p[:, 1, 1] - p[:, 2, 2]), p[:, 1, 2]
+    # turn phi by a quarter where q(pi) is small: the quartic's leading coefficient
+    turn = np.abs(c0 - c1 + c2) < np.abs(c0 + c1 - c2) * 0.5
+    c1, s1 = np.where(turn, s1, c1), np.where(turn, -c1, s1)
+    c2, s2 = np.where(turn, -c2, c2), np.where(turn, -s2, s2)
+    coef = np.stack([c0 - c1 + c2, 2.0 * s1 - 4.0 * s2, 2.0 * c0 - 6.0 * c2, 2.0 * s1 + 4.0 * s2, c0 + c1 + c2], axis=1)
+    t = _quartic_real_parts(coef)
+    x = 2.0 * np.arctan(t) + np.where(turn, 0.5 * np.pi, 0.0)[:, None]
+    co = np.stack([c0, c1, s1, c2, s2], axis=1)[:, :, None]
+    co = np.where(turn[:, None, None], np.stack([c0, -s1, c1, -c2, -s2], axis=1)[:, :, None], co)
+    for _ in range(4):
+        cx, sx = np.cos(x), np.sin(x)
+        c2x, s2x = cx * cx - sx * sx, 2.0 * sx * cx
+        f = co[:, 0] + co[:, 1] * cx + co[:, 2] * sx + co[:, 3] * c2x + co[:, 4] * s2x
+        df = co[:, 2] * cx - co[:, 1] * sx + 2.0 * (co[:, 4] * c2x - co[:, 3] * s2x)
+        x = x - np.clip(np.where(df != 0.0, f / df, 0.0), -0.2, 0.2)
+    return x
+
+
+def _quartic_real_parts(coef):
+    """Real parts (N, 4) of the roots of a4 x^4 + a3 x^3 + a2 x^2 + a1 x + a0 (rows of coef,
+    a4 first), by Ferrari's method in complex arithmetic (NaN where a4 = 0)."""
+    a4 = coef[:, 0]
+    b, c, d, e = (coef[:, k] / a4 for k in range(1, 5))
+    p = c - 0.375 * b * b
+    q = d - 0.5 * b * c + 0.125 * b**3
+    r = e - 0.25 * b * d + b * b * c / 16.0 - 3.0 * b**4 / 256.0
+    # resolvent cubic m^3 + p m^2 + (p^2/4 - r) m - q^2/8 = 0: the root of largest modulus
+    P = -p * p / 12.0 - r
+    Q0 = -p**3 / 108.0 + p * r / 3.0 - q * q / 8.0
+    C = (-0.5 * Q0 + np.sqrt((0.25 * Q0 * Q0 + P**3 / 27.0).astype(complex))) ** (1.0 / 3.0)
+    C = np.where(np.abs(C) > 0.0, C, 1e-300)
+    om = np.exp(2j * np.pi * np.arange(3) / 3.0)
+    Ck = C[:, None] * om[None]
+    m = Ck - P[:, None] / (3.0 * Ck) - p[:, None] / 3.0
+    m = m[np.arange(len(m)), np.argmax(np.abs(m), axis=1)]
+    sm = np.sqrt(2.0 * m)
+    sm = np.where(np.abs(sm) > 0.0, sm, 1e-300)
+    roots = []
+    for s1 in (1.0, -1.0):
+        inner = np.sqrt(-(2.0 * p + 2.0 * m + s1 * 2.0 * q / sm))
+        for s2 in (1.0, -1.0):
+            roots.append(0.5 * (s1 * sm + s2 * inner) - 0.25 * b)
+    return np.stack(roots, axis=1).real
+
+
+def _perp_rows(n):
+    """Unit rows orthogonal to the unit rows of n (k, 3)."""
+    a = _EYE[np.argmin(np.abs(np.nan_to_num(n)), axis=1)]
+    t = a - (a * n).sum(1, keepdims=True) * n
+    return t / np.sqrt((t * t).sum(1, keepdims=True))
+
+
+_EYE = np.eye(3)
+
+
+def _inv3(G):
+    """Inverses of symmetric (..., 3, 3) matrices by the adjugate (NaN where singular)."""
+    a, b, c = G[..., 0, :], G[..., 1, :], G[..., 2, :]
+    adj = np.empty(G.shape)
+    adj[..., :, 0] = _cross(b, c)
+    adj[..., :, 1] = _cross(c, a)
+    adj[..., :, 2] = _cross(a, b)
+    det = (a * adj[..., :, 0]).sum(-1)
+    scale = (G * G).sum((-1, -2)) ** 1.5
+    det = np.where(np.abs(det) > 1e-13 * scale, det, np.nan)
+    return adj / det[..., None, None]
+
+
+def _triangle_distances(P, F):
+    """Distance from 0 to each triangle F (k, 3) of points P (n, 3) (the closest point of
+    the triangle: its plane's foot when inside, else the nearest edge)."""
+    A, B, C = P[F[:, 0]], P[F[:, 1]], P[F[:, 2]]
+    ab, ac = B - A, C - A
+    nrm = _cross(ab, ac)
+    ln2 = (nrm * nrm).sum(1)
+    # barycentric coordinates of the foot of 0 on the plane
+    w = -A
+    with np.errstate(invalid="ignore", divide="ignore"):
+        bb = (_cross(w, ac) * nrm).sum(1) / ln2
+        cc = (_cross(ab, w) * nrm).sum(1) / ln2
+        inside = (bb >= 0.0) & (cc >= 0.0) & (bb + cc <= 1.0) & (ln2 > 0.0)
+        plane = np.abs((nrm * A).sum(1)) / np.sqrt(ln2)
+    edges = np.minimum(np.minimum(_segment_distances(A, B), _segment_distances(B, C)), _segment_distances(C, A))
+    return np.where(inside, plane, edges)
+
+
+def _segment_distances(A, B):
+    d = B - A
+    dd = (d * d).sum(1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = np.clip(np.where(dd > 0.0, -(A * d).sum(1) / dd, 0.0), 0.0, 1.0)
+    x = A + t[:, None] * d
+    return np.sqrt((x * x).sum(1))
+
+
+class _Mesh:
+    """A tiling of the sphere by spherical triangles, refined by edge midpoints.
+
+    ``V`` (n, 3) unit directions, ``F`` (k, 3) triangles; an edge split once keeps its
+    midpoint (``_mid``), so a neighbour split later reuses it (T-junctions are allowed: the
+    children of a triangle tile it whatever its neighbours do).
+    """
+
+    def __init__(self, V, F):
+        self.V, self.F = V, F
+        self._keys = np.zeros(0, dtype=np.int64)
+        self._mid = np.zeros(0, dtype=np.int64)
+
+    def split(self, F):
+        """Children (4k, 3) of the triangles F (k, 3); new midpoints appended to V."""
+        e = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+        e.sort(axis=1)
+        key = e[:, 0] * np.int64(1 << 31) + e[:, 1]
+        uk, inv = np.unique(key, return_inverse=True)
+        pos = np.searchsorted(self._keys, uk)
+        pos = np.minimum(pos, len(self._keys) - 1) if len(self._keys) else np.zeros(len(uk), dtype=np.int64)
+        known = (self._keys[pos] == uk) if len(self._keys) else np.zeros(len(uk), dtype=bool)
+        mid = np.empty(len(uk), dtype=np.int64)
+        mid[known] = self._mid[pos[known]]
+        new = ~known
+        a, b = uk[new] >> 31, uk[new] & ((1 << 31) - 1)
+        m = self.V[a] + self.V[b]
+        m /= np.sqrt((m * m).sum(1, keepdims=True))
+        mid[new] = len(self.V) + np.arange(int(new.sum()))
+        self.V = np.concatenate([self.V, m])
+        order = np.argsort(np.concatenate([self._keys, uk[new]]), kind="stable")
+        self._keys = np.concatenate([self._keys, uk[new]])[order]
+        self._mid = np.concatenate([self._mid, mid[new]])[order]
+        k = len(F)
+        m01, m12, m20 = mid[inv].reshape(3, k)
+        return np.concatenate([
+            np.stack([F[:, 0], m01, m20], axis=1), np.stack([m01, F[:, 1], m12], axis=1),
+            np.stack([m20, m12, F[:, 2]], axis=1), np.stack([m01, m12, m20], axis=1)])
+
+
+def _hexagon(u, r):
+    """Directions (7, 3): u and six at angle r (rad) around it."""
+    b1 = _perp_rows(u[None])[0]
+    b2 = _cross(u, b1)
+    U = u[None] + _HEX[:, :1] * (np.tan(r) * b1[None]) + _HEX[:, 1:] * (np.tan(r) * b2[None])
+    return U / np.sqrt((U * U).sum(1, keepdims=True))
+
+
+_HEX = np.concatenate([np.zeros((1, 2)), np.stack([np.cos(np.arange(6) * np.pi / 3), np.sin(np.arange(6) * np.pi / 3)], axis=1)])
+_HEX_FIT = np.linalg.pinv(np.stack([np.ones(7), _HEX[:, 0], _HEX[:, 1], 0.5 * _HEX[:, 0] ** 2,
+                                    _HEX[:, 0] * _HEX[:, 1], 0.5 * _HEX[:, 1] ** 2], axis=1))
+
+
+class _Basin:
+    """A local minimum under search: hexagon centre and radius, and the quadratic model of
+    rho fitted to the last hexagon (in gnomonic coordinates about its centre)."""
+
+    __slots__ = ("centre", "radius", "model", "low")
+
+    def __init__(self, centre):
+        self.centre, self.radius, self.model, self.low = centre, STENCIL_START, None, np.inf
+
+    def fit(self, vals):
+        """Refit to the hexagon's values (7,); move the centre to the model's minimum."""
+        u, r = self.centre, self.radius
+        b1 = _perp_rows(u[None])[0]
+        b2 = _cross(u, b1)
+        c = _HEX_FIT @ vals
+        c[1:3] /= np.tan(r)
+        c[3:] /= np.tan(r) ** 2
+        self.model = (u, b1, b2, c, 3.0 * r)
+        self.low = float(vals.min())
+        H = np.array([[c[3], c[4]], [c[4], c[5]]])
+        if H[0, 0] > 0.0 and H[0, 0] * H[1, 1] - H[0, 1] ** 2 > 0.0:
+            step = -np.linalg.solve(H, c[1:3])
+            self.low = min(self.low, float(c[0] + 0.5 * (c[1:3] @ step)))
+            ln = float(np.hypot(*step))
+            if ln > 2.0 * np.tan(r):
+                step *= 2.0 * np.tan(r) / ln
+        else:
+            step = _HEX[int(np.argmin(vals))] * np.tan(r)
+        v = u + step[0] * b1 + step[1] * b2
+        self.centre = v / np.linalg.norm(v)
+        self.radius = max(STENCIL_SHRINK * r, 2.0 * float(np.hypot(*step)))
+
+    def predict(self, D):
+        """Model values at the unit rows of D (k, 3), NaN outside its trust angle."""
+        if self.model is None:
+            return np.full(len(D), np.nan)
+        u, b1, b2, c, trust = self.model
+        w = D @ u
+        x, y = (D @ b1) / w, (D @ b2) / w
+        val = c[0] + c[1] * x + c[2] * y + 0.5 * c[3] * x * x + c[4] * x * y + 0.5 * c[5] * y * y
+        return np.where(w > np.cos(trust), val, np.nan)
+
+
+def _local_minima(rho, F, span):
+    """Vertices no higher than their neighbours, within ``span`` of the lowest, best first."""
+    e = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+    higher = np.zeros(len(rho), dtype=bool)
+    higher[e[:, 0][rho[e[:, 0]] > rho[e[:, 1]]]] = True
+    higher[e[:, 1][rho[e[:, 1]] > rho[e[:, 0]]]] = True
+    cand = np.flatnonzero(~higher & (rho <= rho.min() * (1.0 + span)))
+    return cand[np.argsort(rho[cand], kind="stable")]
+
+
+def pair_quality(pr, tol):
+    """(q, q_lower, q_upper, u_best) of a `Pair` (N, N, N, unit (3,)), or None to defer to
+    the general solver.
+
+    None when the triangulation would need more than MAX_DIRECTIONS directions (minimisers
+    along a curve: symmetric or near-symmetric grasps) or the optimum at the best direction
+    does not verify.
+    """
+    tol = BRACKET_SHARE * tol
+    mesh = _Mesh(_ICO_V, _ICO_F)
+    rho, X, valid = radial(pr, mesh.V)
+    if not valid.all():
+        return None
+    dist = _triangle_distances(rho[:, None] * mesh.V, mesh.F)
+    k = int(np.argmin(rho))
+    best_u, best_rho, best_x = mesh.V[k], float(rho[k]), X[k]
+    # local searches for the lowest minima ride along with the subdivision's batches: a
+    # hexagon of directions around each estimate, refitted and shrunk each round (its
+    # points are not mesh vertices: they lower q_upper and give the quadratic models that
+    # predict rho where the subdivision decides how deep to split)
+    basins = [_Basin(mesh.V[j]) for j in _local_minima(rho, mesh.F, BASIN_SPAN)[:BASINS]]
+    for _ in range(MAX_ROUNDS):
+        if best_rho <= 0.0:
+            return 0.0, 0.0, 0.0, best_u
+        bad = dist < best_rho * (1.0 - tol)
+        if not bad.any():
+            break
+        # split the short triangles, and their children while predicted short (aiming a
+        # little lower, as q_up still falls): a child's triangle falls short of its lowest
+        # vertex by a quarter of its parent's shortfall; a new vertex is predicted by a
+        # basin's model where one reaches, else by the mean of its edge's ends less a
+        # share of the parent's dip
+        q_pred = min([best_rho] + [b.low for b in basins])
+        target = q_pred * (1.0 - SPLIT_AIM * tol)
+        F = mesh.F
+        keep = [F[~bad]]
+        keep_d = [dist[~bad]]
+        sel = F[bad]
+        sag = np.maximum(rho[sel].min(axis=1) - dist[bad], 0.0)
+        n_old = len(mesh.V)
+        pred = rho
+        new_tris = []
+        for _level in range(MAX_DEPTH):
+            child = mesh.split(sel)
+            k = len(sel)
+            ends = np.concatenate([sel[:, [0, 1]], sel[:, [1, 2]], sel[:, [2, 0]]])
+            mids = np.concatenate([child[:k, 1], child[k:2 * k, 2], child[2 * k:3 * k, 0]])
+            guess = pred[ends].mean(axis=1) - MID_DIP * np.tile(sag, 3)
+            for b in basins:
+                m = b.predict(mesh.V[mids])
+                guess = np.where(np.isnan(m), guess, np.maximum(m, q_pred))
+            grown = np.empty(len(mesh.V))
+            grown[: len(pred)] = pred
+            grown[mids] = guess
+            pred = grown
+            sag = np.tile(0.25 * sag, 4)
+            low = pred[child].min(axis=1)
+            for b in basins:  # a child holding a basin's minimum dips to it
+                if b.model is not None:
+                    inside = _contains(mesh.V, child, b.centre)
+                    low = np.where(inside, np.minimum(low, q_pred), low)
+            short = low - sag < target
+            new_tris.append(child[~short])
+            sel, sag = child[short], sag[short]
+            if not len(sel):
+                break
+        new_tris.append(sel)
+        if len(mesh.V) > MAX_DIRECTIONS:
+            return None
+        n_new = len(mesh.V) - n_old
+        live = [b for b in basins if b.radius > STENCIL_END]
+        U = np.concatenate([mesh.V[n_old:]] + [_hexagon(b.centre, b.radius) for b in live])
+        r_all, X_all, valid = radial(pr, U)
+        if not valid.all():
+            return None
+        rho, X = np.concatenate([rho, r_all[:n_new]]), np.concatenate([X, X_all[:n_new]])
+        k = int(np.argmin(r_all))
+        if r_all[k] < best_rho:
+            best_u, best_rho, best_x = U[k], float(r_all[k]), X_all[k]
+        for j, b in enumerate(live):
+            b.fit(r_all[n_new + 7 * j: n_new + 7 * j + 7])
+        new_tris = np.concatenate(new_tris)
+        mesh.F = np.concatenate(keep + [new_tris])
+        dist = np.concatenate(keep_d + [_triangle_distances(rho[:, None] * mesh.V, new_tris)])
+    else:
+        return None
+    q_low = float(dist.min())
+    if not verify(pr, best_u, best_x):
+        return None
+    return best_rho, min(q_low, best_rho), best_rho, best_u
+
+
+def _contains(V, F, u):
+    """Whether the spherical triangles F (k, 3) of V contain the direction u (3,)."""
+    A, B, C = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    return ((_cross(A, B) @ u) >= 0.0) & ((_cross(B, C) @ u) >= 0.0) & ((_cross(C, A) @ u) >= 0.0)
+
+
+def weight_along(pr, a):
+    """The radial function along the unit vector a (3,), N, or None where it does not verify."""
+    rho, x, valid = radial(pr, a[None])
+    if not valid[0]:
+        return None
+    if rho[0] <= 0.0:
+        return 0.0
+    return float(rho[0]) if verify(pr, a, x[0]) else None
+
+
+def verify(pr, u, x, tol=1e-7):
+    """True when x (3,) satisfies the KKT conditions of the radial problem along u (3,).
+
+    The gradient of t must be a nonnegative combination of the gradients of the active
+    constraints (convex problem: then x is the global maximum).
+    """
+    mu = pr.mu
+    Y = np.empty((2, 4, 3))
+    Y[..., 0] = pr.Yt @ u
+    Y[..., 1:] = pr.Ys
+    y = Y @ x
+    grads = []
+    scale = 1.0 + np.abs(y).max()
+    for i in range(2):
+        z = y[i, 1:]
+        nz = float(np.linalg.norm(z))
+        if nz - mu * y[i, 0] > -1e-8 * scale:  # cone active
+            if nz <= 1e-12 * scale:
+                return False  # at the apex: a subgradient set, not handled here
+            grads.append(Y[i, 1:].T @ z / nz - mu * Y[i, 0])
+    a = Y[:, 0]
+    if pr.l1:
+        grads.append(a[0] + a[1])
+    else:
+        for i in range(2):
+            if y[i, 0] > 1.0 - 1e-8:
+                grads.append(a[i])
+    if not grads:
+        return False
+    Gm = np.array(grads).T
+    lam, res = nnls(Gm, np.array([1.0, 0.0, 0.0]))
+    return bool(res <= tol)
