@@ -43,6 +43,11 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import nnls
 
+#: Newton steps polishing the two-cone roots after the closed form.
+NEWTON_STEPS = 1
+#: Predicted shrink of a triangle's shortfall per split (a quarter for a smooth surface; a
+#: little more, so that a round seldom leaves a few triangles for the next).
+SAG_DECAY = 0.35
 #: Constraint violation (relative to the finger's force scale) a candidate may have and
 #: still count as feasible: rounding.
 FEAS_TOL = 1e-10
@@ -56,12 +61,17 @@ MAX_DIRECTIONS = 6000
 SPLIT_AIM = 2.0
 #: The local search's hexagon: first radius (rad), shrink per round, and the radius below
 #: which it stops (the minimiser is then known far better than the bracket needs).
-STENCIL_START = 0.08
+STENCIL_START = 0.03
 STENCIL_SHRINK = 0.1
 STENCIL_END = 1e-6
 #: Local minima of the first grid within this fraction of the lowest get a local search (at most BASINS).
 BASIN_SPAN = 0.02
-BASINS = 2
+BASINS = 4
+#: Later rounds start searches at new local minima this close to the lowest value (a
+#: minimum hidden between the first grid's vertices), at least BASIN_APART (rad) away from
+#: the searches under way.
+LATE_BASIN_SPAN = 1e-3
+BASIN_APART = 0.1
 MID_DIP = 0.25
 #: The bracket is closed to this share of tol, so that q (its upper end) is within tol of
 #: Q relative to Q itself, not only to q.
@@ -131,11 +141,16 @@ class Pair:
     contact, contacts that coincide, or both normals orthogonal to the contacts' line).
     """
 
-    __slots__ = ("Yt", "Yt_flat", "Ys", "mu", "l1", "length", "f_max")
+    __slots__ = ("Yt", "Yt_flat", "Ys", "Ps", "Pi", "E", "mu", "l1", "length", "f_max")
 
     def __init__(self, Yt, Ys, mu, l1, length, f_max):
         self.Yt, self.Ys, self.mu, self.l1, self.length, self.f_max = Yt, Ys, mu, l1, length, f_max
         self.Yt_flat = np.ascontiguousarray(Yt.reshape(8, 3).T)  # u (3,) -> t-columns (8,)
+        # per finger: Ps (2, 4) the least-squares inverse of the constant columns Ys (4, 2),
+        # Pi (4, 4) the projector onto their orthogonal complement, E (4, 2) a basis of it
+        self.Ps = np.linalg.pinv(Ys)
+        self.Pi = np.eye(4)[None] - Ys @ self.Ps
+        self.E = np.stack([np.linalg.svd(Ys[i], full_matrices=True)[0][:, 2:] for i in range(2)])
 
 
 def make_pair(points, normals, e_n, center, mu, f_max, l1):
@@ -222,34 +237,37 @@ def radial(pr, U):
 def _radial(pr, U):
     N, mu = len(U), pr.mu
     Y = np.empty((N, 2, 4, 3))
-    Y[..., 0] = (U @ pr.Yt_flat).reshape(N, 2, 4)
+    yt = (U @ pr.Yt_flat).reshape(N, 2, 4)  # the t-columns (u-dependent)
+    Y[..., 0] = yt
     Y[..., 1:] = pr.Ys
-    Yf = Y.reshape(2 * N, 4, 3)  # row 2n + i: finger i along direction n
     # boundary rays of each cone: y = (1, mu w), w on the circle nu0 + mu nu'.w = 0, |w| = 1,
-    # nu the normal of the image of Y in R^4 (cofactors), x = Y^+ y
-    r0, r1, r2, r3 = Yf[:, 0], Yf[:, 1], Yf[:, 2], Yf[:, 3]
-    c23 = _cross(r2, r3)
-    nu0 = (r1 * c23).sum(1)
-    nup = np.empty((2 * N, 3))
-    nup[:, 0] = -(r0 * c23).sum(1)
-    nup[:, 1] = (r0 * _cross(r1, r3)).sum(1)
-    nup[:, 2] = -(r0 * _cross(r1, r2)).sum(1)
-    nn = np.sqrt((nup * nup).sum(1))
-    nh = nup / nn[:, None]
-    h = -nu0 / (mu * nn)
+    # nu the normal of the image of Y in R^4; then x = M y. With the constant columns Ys:
+    # wt = Pi yt (yt's part off their span), nu = wt turned by 90 degrees in that span's
+    # complement, t = wt.y / |wt|^2 and (s, sig) = Ps (y - yt t).
+    wt = np.einsum("iab,nib->nia", pr.Pi, yt)
+    we = np.einsum("iab,nia->nib", pr.E, wt)  # (N, 2, 2): coordinates in the complement
+    nu = np.einsum("iab,nib->nia", pr.E, np.stack([-we[..., 1], we[..., 0]], axis=-1))
+    w2 = (wt * wt).sum(-1)
+    nup = nu[..., 1:]
+    nn = np.sqrt((nup * nup).sum(-1))
+    nh = nup / nn[..., None]
+    h = -nu[..., 0] / (mu * nn)
     rad = np.sqrt(1.0 - h * h)  # NaN where the cone is only its apex (|h| > 1)
-    Bm = np.empty((2 * N, 3, 3))
-    Bm[:, :, 0] = nh
-    Bm[:, :, 1] = _perp_rows(nh)
-    Bm[:, :, 2] = _cross(nh, Bm[:, :, 1])
-    YT = np.swapaxes(Yf, 1, 2)
-    Yp = _inv3(YT @ Yf) @ YT  # (2N, 3, 4)
-    valid = np.isfinite(Yp[:, 0, 0]).reshape(N, 2).all(axis=1)
-    T = Yp[:, :, 1:] @ Bm
-    X = np.empty((2 * N, 3, 3))  # terms (1, cos, sin) x components (t, s, sig)
-    X[:, 0] = Yp[:, :, 0] + (mu * h)[:, None] * T[:, :, 0]
-    X[:, 1] = (mu * rad)[:, None] * T[:, :, 1]
-    X[:, 2] = (mu * rad)[:, None] * T[:, :, 2]
+    b1 = _perp_rows(nh.reshape(-1, 3)).reshape(N, 2, 3)
+    b2 = _cross(nh, b1)
+    valid = (w2 > 1e-24 * (yt * yt).sum(-1)).all(axis=1)
+    # terms y_j (N, 2, 3 terms, 4): (1, mu h nh), (0, mu rad b1), (0, mu rad b2)
+    Yj = np.zeros((N, 2, 3, 4))
+    Yj[:, :, 0, 0] = 1.0
+    Yj[:, :, 0, 1:] = (mu * h)[..., None] * nh
+    Yj[:, :, 1, 1:] = (mu * rad)[..., None] * b1
+    Yj[:, :, 2, 1:] = (mu * rad)[..., None] * b2
+    xt = (Yj @ wt[..., None])[..., 0] / w2[..., None]  # (N, 2, 3)
+    Xs = np.einsum("iab,nitb->nita", pr.Ps, Yj - xt[..., None] * yt[:, :, None, :])  # (N, 2, 3, 2)
+    X = np.empty((N, 2, 3, 3))  # terms (1, cos, sin) x components (t, s, sig)
+    X[..., 0] = xt
+    X[..., 1:] = Xs
+    X = X.reshape(2 * N, 3, 3)
     a = Y[:, :, 0, :]  # (N, 2, 3): normal-force rows
     aT = np.repeat(np.swapaxes(a, 1, 2), 2, axis=0)  # (2N, 3, 2)
     den = X @ aT  # (2N, 3 terms, 2 fingers)
@@ -276,8 +294,7 @@ def _radial(pr, U):
     # every constraint at every candidate ray
     yy = rays @ Y.transpose(0, 3, 1, 2).reshape(N, 3, 8)  # (N, K, 8)
     fn = yy[:, :, 0::4]
-    z1, z2 = yy[:, :, 1:4], yy[:, :, 5:8]
-    zz = np.stack([np.sqrt((z1 * z1).sum(2)), np.sqrt((z2 * z2).sum(2))], axis=2)
+    zz = np.sqrt((yy * yy) @ _FRICTION_ROWS)  # (N, K, 2): |friction part| per finger
     tolr = FEAS_TOL * (np.abs(fn) + zz)
     feas = ((fn >= -tolr) & (zz <= mu * fn + tolr)).all(2)
     norm = fn.sum(2) if pr.l1 else fn.max(2)
@@ -313,7 +330,7 @@ def _two_cone_roots(mu, X, Yo):
     x = 2.0 * np.arctan(t) + np.where(turn, 0.5 * np.pi, 0.0)[:, None]
     co = np.stack([c0, c1, s1, c2, s2], axis=1)[:, :, None]
     co = np.where(turn[:, None, None], np.stack([c0, -s1, c1, -c2, -s2], axis=1)[:, :, None], co)
-    for _ in range(4):
+    for _ in range(NEWTON_STEPS):
         cx, sx = np.cos(x), np.sin(x)
         c2x, s2x = cx * cx - sx * sx, 2.0 * sx * cx
         f = co[:, 0] + co[:, 1] * cx + co[:, 2] * sx + co[:, 3] * c2x + co[:, 4] * s2x
@@ -324,39 +341,67 @@ def _two_cone_roots(mu, X, Yo):
 
 def _quartic_real_parts(coef):
     """Real parts (N, 4) of the roots of a4 x^4 + a3 x^3 + a2 x^2 + a1 x + a0 (rows of coef,
-    a4 first), by Ferrari's method in complex arithmetic (NaN where a4 = 0)."""
+    a4 first), by Ferrari's method in real arithmetic (NaN where a4 = 0).
+
+    The depressed quartic ``y^4 + p y^2 + q y + r`` factors as ``(y^2 + s y + al)
+    (y^2 - s y + be)`` with ``s = sqrt(2 m)``, ``m`` the largest root of the resolvent cubic
+    (positive unless q = 0); each quadratic gives its two real roots, or the real part of
+    its complex pair twice.
+    """
     a4 = coef[:, 0]
     b, c, d, e = (coef[:, k] / a4 for k in range(1, 5))
     p = c - 0.375 * b * b
     q = d - 0.5 * b * c + 0.125 * b**3
     r = e - 0.25 * b * d + b * b * c / 16.0 - 3.0 * b**4 / 256.0
-    # resolvent cubic m^3 + p m^2 + (p^2/4 - r) m - q^2/8 = 0: the root of largest modulus
-    P = -p * p / 12.0 - r
-    Q0 = -p**3 / 108.0 + p * r / 3.0 - q * q / 8.0
-    C = (-0.5 * Q0 + np.sqrt((0.25 * Q0 * Q0 + P**3 / 27.0).astype(complex))) ** (1.0 / 3.0)
-    C = np.where(np.abs(C) > 0.0, C, 1e-300)
-    om = np.exp(2j * np.pi * np.arange(3) / 3.0)
-    Ck = C[:, None] * om[None]
-    m = Ck - P[:, None] / (3.0 * Ck) - p[:, None] / 3.0
-    m = m[np.arange(len(m)), np.argmax(np.abs(m), axis=1)]
-    sm = np.sqrt(2.0 * m)
-    sm = np.where(np.abs(sm) > 0.0, sm, 1e-300)
-    roots = []
-    for s1 in (1.0, -1.0):
-        inner = np.sqrt(-(2.0 * p + 2.0 * m + s1 * 2.0 * q / sm))
-        for s2 in (1.0, -1.0):
-            roots.append(0.5 * (s1 * sm + s2 * inner) - 0.25 * b)
-    return np.stack(roots, axis=1).real
+    m = _cubic_largest_root(p, 0.25 * p * p - r, -0.125 * q * q)
+    m = np.maximum(m, 0.0)
+    sq = np.sqrt(2.0 * m)
+    tiny = sq <= 1e-12 * (1.0 + np.abs(p) + np.sqrt(np.abs(r)))
+    qs = np.where(tiny, 0.0, q / np.where(tiny, 1.0, sq))
+    out = np.empty((len(coef), 4))
+    for j, sign in ((0, 1.0), (2, -1.0)):
+        B = sign * sq
+        C = 0.5 * p + m - sign * 0.5 * qs
+        root = np.sqrt(np.maximum(B * B - 4.0 * C, 0.0))
+        out[:, j] = 0.5 * (-B + root)
+        out[:, j + 1] = 0.5 * (-B - root)
+    # q = 0: y^4 + p y^2 + r, z = y^2 (a complex z gives its real part, zero)
+    disc = np.sqrt(np.maximum(p * p - 4.0 * r, 0.0))
+    z1 = np.sqrt(np.maximum(0.5 * (-p + disc), 0.0))
+    z2 = np.sqrt(np.maximum(0.5 * (-p - disc), 0.0))
+    bi = np.stack([z1, -z1, z2, -z2], axis=1)
+    out = np.where(tiny[:, None], bi, out)
+    return out - 0.25 * b[:, None]
+
+
+def _cubic_largest_root(a, b, c):
+    """The largest real root of m^3 + a m^2 + b m + c (arrays)."""
+    P = b - a * a / 3.0
+    Q = 2.0 * a**3 / 27.0 - a * b / 3.0 + c
+    D = 0.25 * Q * Q + P**3 / 27.0
+    sD = np.sqrt(np.maximum(D, 0.0))
+    one = np.cbrt(-0.5 * Q + sD) + np.cbrt(-0.5 * Q - sD)
+    Pn = np.minimum(P, -1e-300)
+    arg = np.clip(1.5 * Q / Pn * np.sqrt(-3.0 / Pn), -1.0, 1.0)
+    three = 2.0 * np.sqrt(-Pn / 3.0) * np.cos(np.arccos(arg) / 3.0)
+    return np.where(D > 0.0, one, three) - a / 3.0
 
 
 def _perp_rows(n):
-    """Unit rows orthogonal to the unit rows of n (k, 3)."""
-    a = _EYE[np.argmin(np.abs(np.nan_to_num(n)), axis=1)]
-    t = a - (a * n).sum(1, keepdims=True) * n
-    return t / np.sqrt((t * t).sum(1, keepdims=True))
+    """Unit rows orthogonal to the unit rows of n (k, 3), branch-free (Duff et al. 2017)."""
+    x, y, z = n[:, 0], n[:, 1], n[:, 2]
+    sgn = np.where(z >= 0.0, 1.0, -1.0)
+    a = -1.0 / (sgn + z)
+    out = np.empty(n.shape)
+    out[:, 0] = 1.0 + sgn * x * x * a
+    out[:, 1] = sgn * x * y * a
+    out[:, 2] = -sgn * x
+    return out
 
 
 _EYE = np.eye(3)
+_FRICTION_ROWS = np.zeros((8, 2))
+_FRICTION_ROWS[1:4, 0] = _FRICTION_ROWS[5:8, 1] = 1.0
 
 
 def _inv3(G):
@@ -379,15 +424,18 @@ def _triangle_distances(P, F):
     ab, ac = B - A, C - A
     nrm = _cross(ab, ac)
     ln2 = (nrm * nrm).sum(1)
-    # barycentric coordinates of the foot of 0 on the plane
-    w = -A
     with np.errstate(invalid="ignore", divide="ignore"):
-        bb = (_cross(w, ac) * nrm).sum(1) / ln2
-        cc = (_cross(ab, w) * nrm).sum(1) / ln2
-        inside = (bb >= 0.0) & (cc >= 0.0) & (bb + cc <= 1.0) & (ln2 > 0.0)
-        plane = np.abs((nrm * A).sum(1)) / np.sqrt(ln2)
-    edges = np.minimum(np.minimum(_segment_distances(A, B), _segment_distances(B, C)), _segment_distances(C, A))
-    return np.where(inside, plane, edges)
+        # barycentric coordinates of the foot of 0 on the plane
+        bb = (_cross(ac, A) * nrm).sum(1) / ln2
+        cc = (_cross(A, ab) * nrm).sum(1) / ln2
+        out = np.abs((nrm * A).sum(1)) / np.sqrt(ln2)
+    outside = ~((bb >= 0.0) & (cc >= 0.0) & (bb + cc <= 1.0) & (ln2 > 0.0))
+    if outside.any():
+        k = int(outside.sum())
+        S = np.concatenate([A[outside], B[outside], C[outside]])
+        E = np.concatenate([B[outside], C[outside], A[outside]])
+        out[outside] = _segment_distances(S, E).reshape(3, k).min(axis=0)
+    return out
 
 
 def _segment_distances(A, B):
@@ -403,40 +451,45 @@ class _Mesh:
     """A tiling of the sphere by spherical triangles, refined by edge midpoints.
 
     ``V`` (n, 3) unit directions, ``F`` (k, 3) triangles; an edge split once keeps its
-    midpoint (``_mid``), so a neighbour split later reuses it (T-junctions are allowed: the
-    children of a triangle tile it whatever its neighbours do).
+    midpoint, so a neighbour split later reuses it (T-junctions are allowed: the children
+    of a triangle tile it whatever its neighbours do).
     """
 
     def __init__(self, V, F):
         self.V, self.F = V, F
-        self._keys = np.zeros(0, dtype=np.int64)
-        self._mid = np.zeros(0, dtype=np.int64)
+        self._mid = {}  # edge key lo * 2^31 + hi -> midpoint vertex
 
     def split(self, F):
-        """Children (4k, 3) of the triangles F (k, 3); new midpoints appended to V."""
-        e = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
-        e.sort(axis=1)
-        key = e[:, 0] * np.int64(1 << 31) + e[:, 1]
-        uk, inv = np.unique(key, return_inverse=True)
-        pos = np.searchsorted(self._keys, uk)
-        pos = np.minimum(pos, len(self._keys) - 1) if len(self._keys) else np.zeros(len(uk), dtype=np.int64)
-        known = (self._keys[pos] == uk) if len(self._keys) else np.zeros(len(uk), dtype=bool)
-        mid = np.empty(len(uk), dtype=np.int64)
-        mid[known] = self._mid[pos[known]]
-        new = ~known
-        a, b = uk[new] >> 31, uk[new] & ((1 << 31) - 1)
-        m = self.V[a] + self.V[b]
-        m /= np.sqrt((m * m).sum(1, keepdims=True))
-        mid[new] = len(self.V) + np.arange(int(new.sum()))
-        self.V = np.concatenate([self.V, m])
-        order = np.argsort(np.concatenate([self._keys, uk[new]]), kind="stable")
-        self._keys = np.concatenate([self._keys, uk[new]])[order]
-        self._mid = np.concatenate([self._mid, mid[new]])[order]
+        """Children (4k, 3) of the triangles F (k, 3), the new midpoints' vertex indices
+        (3k,) (edges 01, 12, 20 in turn) and their edges' ends (3k, 2); new midpoints are
+        appended to V."""
+        a = F.T.ravel()
+        b = F[:, [1, 2, 0]].T.ravel()
+        key = (np.minimum(a, b) << 31) | np.maximum(a, b)
+        mid_of = self._mid
+        known = [mid_of.get(x, -1) for x in key.tolist()]
+        n = len(self.V)
+        fresh = {}
+        for i, x in enumerate(key.tolist()):
+            if known[i] < 0:
+                j = fresh.get(x)
+                if j is None:
+                    j = fresh[x] = n + len(fresh)
+                known[i] = j
+        mids = np.array(known, dtype=np.int64)
+        if fresh:
+            mid_of.update(fresh)
+            fk = np.fromiter(fresh.keys(), dtype=np.int64, count=len(fresh))
+            m = self.V[fk >> 31] + self.V[fk & ((1 << 31) - 1)]
+            self.V = np.concatenate([self.V, m / np.sqrt((m * m).sum(1, keepdims=True))])
         k = len(F)
-        m01, m12, m20 = mid[inv].reshape(3, k)
-        return np.concatenate([
-            np.stack([F[:, 0], m01, m20], axis=1), np.stack([m01, F[:, 1], m12], axis=1),
-            np.stack([m20, m12, F[:, 2]], axis=1), np.stack([m01, m12, m20], axis=1)])
+        m01, m12, m20 = mids[:k], mids[k:2 * k], mids[2 * k:]
+        child = np.empty((4 * k, 3), dtype=np.int64)
+        child[:k, 0], child[:k, 1], child[:k, 2] = F[:, 0], m01, m20
+        child[k:2 * k, 0], child[k:2 * k, 1], child[k:2 * k, 2] = m01, F[:, 1], m12
+        child[2 * k:3 * k, 0], child[2 * k:3 * k, 1], child[2 * k:3 * k, 2] = m20, m12, F[:, 2]
+        child[3 * k:, 0], child[3 * k:, 1], child[3 * k:, 2] = m01, m12, m20
+        return child, mids, np.stack([a, b], axis=1)
 
 
 def _hexagon(u, r):
@@ -461,28 +514,50 @@ class _Basin:
     def __init__(self, centre):
         self.centre, self.radius, self.model, self.low = centre, STENCIL_START, None, np.inf
 
-    def fit(self, vals):
-        """Refit to the hexagon's values (7,); move the centre to the model's minimum."""
-        u, r = self.centre, self.radius
+    def fit_hexagon(self, vals):
+        """Refit to the values (7,) on the hexagon of `_hexagon(centre, radius)`."""
+        tr = np.tan(self.radius)
+        c = _HEX_FIT @ vals
+        c[1:3] /= tr
+        c[3:] /= tr * tr
+        self._step(c, vals, _HEX * tr, self.radius)
+
+    def fit_points(self, D, vals):
+        """Fit to values (k,) at directions D (k, 3) around the centre (k >= 6)."""
+        u = self.centre
         b1 = _perp_rows(u[None])[0]
         b2 = _cross(u, b1)
-        c = _HEX_FIT @ vals
-        c[1:3] /= np.tan(r)
-        c[3:] /= np.tan(r) ** 2
+        w = D @ u
+        xy = np.stack([(D @ b1) / w, (D @ b2) / w], axis=1)
+        x, y = xy[:, 0], xy[:, 1]
+        A = np.stack([np.ones_like(x), x, y, 0.5 * x * x, x * y, 0.5 * y * y], axis=1)
+        c = np.linalg.lstsq(A, vals, rcond=None)[0]
+        self._step(c, vals, xy, float(np.arctan(np.sqrt((xy * xy).sum(1)).max())))
+
+    def _step(self, c, vals, xy, r):
+        """Keep the model (trusted within 3 r) and move the centre to its minimum."""
+        u = self.centre
+        b1 = _perp_rows(u[None])[0]
+        b2 = _cross(u, b1)
         self.model = (u, b1, b2, c, 3.0 * r)
         self.low = float(vals.min())
+        tr = np.tan(r)
         H = np.array([[c[3], c[4]], [c[4], c[5]]])
+        step = None
         if H[0, 0] > 0.0 and H[0, 0] * H[1, 1] - H[0, 1] ** 2 > 0.0:
             step = -np.linalg.solve(H, c[1:3])
-            self.low = min(self.low, float(c[0] + 0.5 * (c[1:3] @ step)))
-            ln = float(np.hypot(*step))
-            if ln > 2.0 * np.tan(r):
-                step *= 2.0 * np.tan(r) / ln
+            if np.hypot(*step) > tr:
+                step = None  # the minimum lies beyond the points fitted: not trusted
+            else:
+                self.low = min(self.low, float(c[0] + 0.5 * (c[1:3] @ step)))
+        if step is None:  # move to the best point, same radius
+            step = xy[int(np.argmin(vals))]
+            radius = min(r, self.radius)
         else:
-            step = _HEX[int(np.argmin(vals))] * np.tan(r)
+            radius = min(max(STENCIL_SHRINK * r, 2.0 * float(np.arctan(np.hypot(*step)))), r, self.radius)
         v = u + step[0] * b1 + step[1] * b2
         self.centre = v / np.linalg.norm(v)
-        self.radius = max(STENCIL_SHRINK * r, 2.0 * float(np.hypot(*step)))
+        self.radius = radius
 
     def predict(self, D):
         """Model values at the unit rows of D (k, 3), NaN outside its trust angle."""
@@ -495,14 +570,28 @@ class _Basin:
         return np.where(w > np.cos(trust), val, np.nan)
 
 
-def _local_minima(rho, F, span):
-    """Vertices no higher than their neighbours, within ``span`` of the lowest, best first."""
-    e = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
-    higher = np.zeros(len(rho), dtype=bool)
-    higher[e[:, 0][rho[e[:, 0]] > rho[e[:, 1]]]] = True
-    higher[e[:, 1][rho[e[:, 1]] > rho[e[:, 0]]]] = True
-    cand = np.flatnonzero(~higher & (rho <= rho.min() * (1.0 + span)))
-    return cand[np.argsort(rho[cand], kind="stable")]
+def _add_basins(basins, mesh, rho, span):
+    """Start a local search at each mesh vertex that is a local minimum within ``span`` of
+    the lowest value and away from the searches under way (at most BASINS in all)."""
+    if len(basins) >= BASINS:
+        return
+    cand = np.flatnonzero(rho <= rho.min() * (1.0 + span))
+    if basins:
+        C = np.array([b.centre for b in basins])
+        reach = np.cos(np.maximum(BASIN_APART, 3.0 * np.array([b.radius for b in basins])))
+        cand = cand[((mesh.V[cand] @ C.T) <= reach).all(axis=1)]
+    for j in cand[np.argsort(rho[cand], kind="stable")]:
+        if len(basins) >= BASINS:
+            return
+        v = mesh.V[j]
+        if any(v @ b.centre > np.cos(max(BASIN_APART, 3.0 * b.radius)) for b in basins):
+            continue
+        ring = np.unique(mesh.F[(mesh.F == j).any(axis=1)])
+        if rho[ring].min() < rho[j]:
+            continue  # not a local minimum of the mesh
+        b = _Basin(v)
+        b.fit_points(mesh.V[ring], rho[ring])
+        basins.append(b)
 
 
 def pair_quality(pr, tol):
@@ -525,7 +614,8 @@ def pair_quality(pr, tol):
     # hexagon of directions around each estimate, refitted and shrunk each round (its
     # points are not mesh vertices: they lower q_upper and give the quadratic models that
     # predict rho where the subdivision decides how deep to split)
-    basins = [_Basin(mesh.V[j]) for j in _local_minima(rho, mesh.F, BASIN_SPAN)[:BASINS]]
+    basins = []
+    _add_basins(basins, mesh, rho, BASIN_SPAN)
     for _ in range(MAX_ROUNDS):
         if best_rho <= 0.0:
             return 0.0, 0.0, 0.0, best_u
@@ -535,8 +625,8 @@ def pair_quality(pr, tol):
         # split the short triangles, and their children while predicted short (aiming a
         # little lower, as q_up still falls): a child's triangle falls short of its lowest
         # vertex by a quarter of its parent's shortfall; a new vertex is predicted by a
-        # basin's model where one reaches, else by the mean of its edge's ends less a
-        # share of the parent's dip
+        # basin's model where one reaches (never below the model's minimum), else by the
+        # mean of its edge's ends less a share of the parent's dip
         q_pred = min([best_rho] + [b.low for b in basins])
         target = q_pred * (1.0 - SPLIT_AIM * tol)
         F = mesh.F
@@ -548,10 +638,7 @@ def pair_quality(pr, tol):
         pred = rho
         new_tris = []
         for _level in range(MAX_DEPTH):
-            child = mesh.split(sel)
-            k = len(sel)
-            ends = np.concatenate([sel[:, [0, 1]], sel[:, [1, 2]], sel[:, [2, 0]]])
-            mids = np.concatenate([child[:k, 1], child[k:2 * k, 2], child[2 * k:3 * k, 0]])
+            child, mids, ends = mesh.split(sel)
             guess = pred[ends].mean(axis=1) - MID_DIP * np.tile(sag, 3)
             for b in basins:
                 m = b.predict(mesh.V[mids])
@@ -560,13 +647,8 @@ def pair_quality(pr, tol):
             grown[: len(pred)] = pred
             grown[mids] = guess
             pred = grown
-            sag = np.tile(0.25 * sag, 4)
-            low = pred[child].min(axis=1)
-            for b in basins:  # a child holding a basin's minimum dips to it
-                if b.model is not None:
-                    inside = _contains(mesh.V, child, b.centre)
-                    low = np.where(inside, np.minimum(low, q_pred), low)
-            short = low - sag < target
+            sag = np.tile(SAG_DECAY * sag, 4)
+            short = pred[child].min(axis=1) - sag < target
             new_tris.append(child[~short])
             sel, sag = child[short], sag[short]
             if not len(sel):
@@ -585,22 +667,17 @@ def pair_quality(pr, tol):
         if r_all[k] < best_rho:
             best_u, best_rho, best_x = U[k], float(r_all[k]), X_all[k]
         for j, b in enumerate(live):
-            b.fit(r_all[n_new + 7 * j: n_new + 7 * j + 7])
+            b.fit_hexagon(r_all[n_new + 7 * j: n_new + 7 * j + 7])
         new_tris = np.concatenate(new_tris)
         mesh.F = np.concatenate(keep + [new_tris])
         dist = np.concatenate(keep_d + [_triangle_distances(rho[:, None] * mesh.V, new_tris)])
+        _add_basins(basins, mesh, rho, LATE_BASIN_SPAN)
     else:
         return None
     q_low = float(dist.min())
     if not verify(pr, best_u, best_x):
         return None
     return best_rho, min(q_low, best_rho), best_rho, best_u
-
-
-def _contains(V, F, u):
-    """Whether the spherical triangles F (k, 3) of V contain the direction u (3,)."""
-    A, B, C = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
-    return ((_cross(A, B) @ u) >= 0.0) & ((_cross(B, C) @ u) >= 0.0) & ((_cross(C, A) @ u) >= 0.0)
 
 
 def weight_along(pr, a):
