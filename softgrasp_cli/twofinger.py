@@ -55,7 +55,7 @@ FEAS_TOL = 1e-10
 #: many directions in all (the grasp then goes back to the general solver).
 MAX_ROUNDS = 8
 MAX_DEPTH = 6
-MAX_DIRECTIONS = 6000
+MAX_DIRECTIONS = 2000
 #: The subdivision aims this many times tol below the current q_upper (which still falls
 #: as directions are added), so that a round seldom leaves a few triangles for the next.
 SPLIT_AIM = 2.0
@@ -638,6 +638,8 @@ def pair_quality(pr, tol):
         pred = rho
         new_tris = []
         for _level in range(MAX_DEPTH):
+            if len(mesh.V) + 3 * len(sel) > MAX_DIRECTIONS:
+                return None
             child, mids, ends = mesh.split(sel)
             guess = pred[ends].mean(axis=1) - MID_DIP * np.tile(sag, 3)
             for b in basins:
