@@ -1606,14 +1606,13 @@ def grasp_quality(points, normals, e_n, *, mu, f_max, center, gws="linf", tol=1e
             g = normals[0].copy()
         return Quality(0.0, 0.0, 0.0, g, reason)
     if len(points) == 2:  # the exact radial function and a certified triangulation
-        pair = twofinger.make_pair(points, normals, e_n, center, mu, f_max, l1)
-        found = None if pair is None else twofinger.pair_quality(pair, min(tol, PAIR_TOL))
+        found = twofinger.solve(points, normals, e_n, center, mu, f_max, l1, min(tol, PAIR_TOL))
         if found is not None:
-            q, q_lower, q_upper, u = found
+            q, q_lower, q_upper, u, reason = found
             if q_upper <= ZERO_TOL * f_max:
                 where = np.round(-u, 6).tolist()
                 return Quality(0.0, 0.0, 0.0, -u, f"no zero-moment force resists gravity along {where}")
-            return Quality(q, q_lower, q_upper, -u, None)
+            return Quality(q, q_lower, q_upper, -u, reason)
     gr = _make_grasp(points, normals, _default_t1(normals), e_n, center, mu, f_max, l1)
     return _quality(gr, tol)
 

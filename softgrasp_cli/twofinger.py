@@ -55,7 +55,7 @@ FEAS_TOL = 1e-10
 #: many directions in all (the grasp then goes back to the general solver).
 MAX_ROUNDS = 8
 MAX_DEPTH = 6
-MAX_DIRECTIONS = 2000
+MAX_DIRECTIONS = 3000
 #: The subdivision aims this many times tol below the current q_upper (which still falls
 #: as directions are added), so that a round seldom leaves a few triangles for the next.
 SPLIT_AIM = 2.0
@@ -72,6 +72,25 @@ BASINS = 4
 #: the searches under way.
 LATE_BASIN_SPAN = 1e-3
 BASIN_APART = 0.1
+#: A hexagon's quadratic model predicts rho within this many hexagon radii of its centre.
+MODEL_TRUST = 3.0
+#: Radial points on the first grid of a meridian (grasps with an axis).
+MERIDIAN_START = 48
+#: A grasp within this asymmetry (`asymmetry`) of a body of revolution is solved as one.
+SYMMETRY_TOL = 1e-9
+#: Grasps within this asymmetry of a body of revolution are searched along their valleys
+#: (`valley_quality`): VALLEY_PHI directions around each, at VALLEY_STEP (rad) apart
+#: across it, then up to VALLEY_ROUNDS rounds of the local search; the symmetric grasp's
+#: meridian is refined to VALLEY_SPAN.
+NEAR_SYMMETRY = 1e-3
+#: Grasps within this asymmetry whose triangulation runs out of VALLEY_BUDGET directions
+#: are searched along their valleys too.
+VALLEY_SYMMETRY = 1e-2
+VALLEY_BUDGET = 1200
+VALLEY_PHI = 48
+VALLEY_STEP = 0.01
+VALLEY_ROUNDS = 4
+VALLEY_SPAN = 1e-4
 MID_DIP = 0.25
 #: The bracket is closed to this share of tol, so that q (its upper end) is within tol of
 #: Q relative to Q itself, not only to q.
@@ -520,7 +539,7 @@ class _Basin:
         c = _HEX_FIT @ vals
         c[1:3] /= tr
         c[3:] /= tr * tr
-        self._step(c, vals, _HEX * tr, self.radius)
+        self._step(c, vals, _HEX * tr, self.radius, MODEL_TRUST)
 
     def fit_points(self, D, vals):
         """Fit to values (k,) at directions D (k, 3) around the centre (k >= 6)."""
@@ -532,19 +551,21 @@ class _Basin:
         x, y = xy[:, 0], xy[:, 1]
         A = np.stack([np.ones_like(x), x, y, 0.5 * x * x, x * y, 0.5 * y * y], axis=1)
         c = np.linalg.lstsq(A, vals, rcond=None)[0]
-        self._step(c, vals, xy, float(np.arctan(np.sqrt((xy * xy).sum(1)).max())))
+        self._step(c, vals, xy, float(np.arctan(np.sqrt((xy * xy).sum(1)).max())), 1.0)
 
-    def _step(self, c, vals, xy, r):
-        """Keep the model (trusted within 3 r) and move the centre to its minimum."""
+    def _step(self, c, vals, xy, r, trust):
+        """Keep the model (a bowl: trusted within ``trust`` r) and move the centre to its
+        minimum."""
         u = self.centre
         b1 = _perp_rows(u[None])[0]
         b2 = _cross(u, b1)
-        self.model = (u, b1, b2, c, 3.0 * r)
         self.low = float(vals.min())
         tr = np.tan(r)
         H = np.array([[c[3], c[4]], [c[4], c[5]]])
+        bowl = H[0, 0] > 0.0 and H[0, 0] * H[1, 1] - H[0, 1] ** 2 > 0.0
+        self.model = (u, b1, b2, c, trust * r) if bowl else None
         step = None
-        if H[0, 0] > 0.0 and H[0, 0] * H[1, 1] - H[0, 1] ** 2 > 0.0:
+        if bowl:
             step = -np.linalg.solve(H, c[1:3])
             if np.hypot(*step) > tr:
                 step = None  # the minimum lies beyond the points fitted: not trusted
@@ -594,14 +615,15 @@ def _add_basins(basins, mesh, rho, span):
         basins.append(b)
 
 
-def pair_quality(pr, tol):
+def pair_quality(pr, tol, budget=None):
     """(q, q_lower, q_upper, u_best) of a `Pair` (N, N, N, unit (3,)), or None to defer to
     the general solver.
 
-    None when the triangulation would need more than MAX_DIRECTIONS directions (minimisers
-    along a curve: symmetric or near-symmetric grasps) or the optimum at the best direction
-    does not verify.
+    None when the triangulation would need more than ``budget`` (default MAX_DIRECTIONS)
+    directions (minimisers along a curve: symmetric or near-symmetric grasps) or the optimum
+    at the best direction does not verify.
     """
+    budget = MAX_DIRECTIONS if budget is None else budget
     tol = BRACKET_SHARE * tol
     mesh = _Mesh(_ICO_V, _ICO_F)
     rho, X, valid = radial(pr, mesh.V)
@@ -638,7 +660,7 @@ def pair_quality(pr, tol):
         pred = rho
         new_tris = []
         for _level in range(MAX_DEPTH):
-            if len(mesh.V) + 3 * len(sel) > MAX_DIRECTIONS:
+            if len(mesh.V) + 3 * len(sel) > budget:
                 return None
             child, mids, ends = mesh.split(sel)
             guess = pred[ends].mean(axis=1) - MID_DIP * np.tile(sag, 3)
@@ -656,7 +678,7 @@ def pair_quality(pr, tol):
             if not len(sel):
                 break
         new_tris.append(sel)
-        if len(mesh.V) > MAX_DIRECTIONS:
+        if len(mesh.V) > budget:
             return None
         n_new = len(mesh.V) - n_old
         live = [b for b in basins if b.radius > STENCIL_END]
@@ -724,3 +746,208 @@ def verify(pr, u, x, tol=1e-7):
     Gm = np.array(grads).T
     lam, res = nnls(Gm, np.array([1.0, 0.0, 0.0]))
     return bool(res <= tol)
+
+
+# ------------------------------------------------------------------ grasps with an axis
+
+
+def asymmetry(points, normals, center):
+    """How far (relative) two contacts are from a body of revolution about a line through
+    the centre of mass: the larger of the normals' deviation from opposite (rad) and the
+    contacts' distances from the line through ``center`` along the mean normal, over the
+    grasp's size. Returns (asymmetry, unit axis)."""
+    axis = normals[0] - normals[1]
+    axis /= np.linalg.norm(axis)
+    r = points - center
+    size = max(float(np.linalg.norm(r, axis=1).max()), 1e-300)
+    off = float(np.linalg.norm(np.cross(r, axis), axis=1).max()) / size
+    bend = float(np.arccos(np.clip(-(normals[0] @ normals[1]), -1.0, 1.0)))
+    return max(off, bend), axis
+
+
+def meridian_quality(pr, axis, tol):
+    """Q of a grasp that is a body of revolution about ``axis`` (through the centre of mass):
+    (q, q_lower, q_upper, u_best), or None to defer.
+
+    W_int is then a body of revolution too: a ball about 0 lies in it exactly when its disc
+    lies in the meridian section, so the bound of `pair_quality` runs in one dimension: the
+    radial points ``rho(th) (cos th, sin th)`` of the half-section (th from the axis, the
+    section mirrored across it) and the distances from 0 to the segments between them.
+    """
+    found = _meridian(pr, axis, BRACKET_SHARE * tol)
+    if found is None:
+        return None
+    th, rho, X, dist, b = found
+    k = int(np.argmin(rho))
+    u = np.cos(th[k]) * axis + np.sin(th[k]) * b
+    if rho[k] <= 0.0:
+        return 0.0, 0.0, 0.0, u
+    if not verify(pr, u, X[k]):
+        return None
+    q_up = float(rho[k])
+    return q_up, min(float(dist.min()), q_up), q_up, u
+
+
+def _meridian(pr, axis, tol):
+    """The refined half-section: (th, rho, X, segment distances, b) or None."""
+    b = _perp_rows(axis[None])[0]
+    edge = np.pi / MERIDIAN_START
+    th = np.linspace(0.5 * edge, np.pi - 0.5 * edge, MERIDIAN_START)
+    rho, X, valid = radial(pr, np.cos(th)[:, None] * axis + np.sin(th)[:, None] * b)
+    if not valid.all():
+        return None
+    for _ in range(MAX_ROUNDS):
+        dist = _meridian_distances(th, rho)
+        if rho.min() <= 0.0:
+            return th, rho, X, dist, b
+        q_up = float(rho.min())
+        bad = dist < q_up * (1.0 - tol)
+        if not bad.any():
+            break
+        # segment j joins points j - 1 and j (0 and the last: to the mirror images)
+        inner = bad[1:-1]
+        if bad[0] or bad[-1]:
+            return None  # the section is short at the axis itself: not expected
+        lo, hi = th[:-1][inner], th[1:][inner]
+        vmin = np.minimum(rho[:-1], rho[1:])[inner]
+        sag = np.maximum(vmin - dist[1:-1][inner], 0.0)
+        margin = np.maximum(vmin - q_up * (1.0 - SPLIT_AIM * tol), 0.25 * tol * q_up)
+        depth = np.clip(np.ceil(np.log(np.maximum(sag / margin, 1.0)) / np.log(4.0)), 1, MAX_DEPTH).astype(int)
+        new = np.concatenate([lo[j] + (hi[j] - lo[j]) * np.arange(1, 2 ** depth[j]) / 2 ** depth[j] for j in range(len(lo))])
+        r_new, X_new, valid = radial(pr, np.cos(new)[:, None] * axis + np.sin(new)[:, None] * b)
+        if not valid.all():
+            return None
+        order = np.argsort(np.concatenate([th, new]), kind="stable")
+        th = np.concatenate([th, new])[order]
+        rho, X = np.concatenate([rho, r_new])[order], np.concatenate([X, X_new])[order]
+    else:
+        return None
+    return th, rho, X, dist, b
+
+
+def valley_quality(pr, pr_sym, axis, tol):
+    """Q of a grasp within NEAR_SYMMETRY of a body of revolution (``pr_sym``, about ``axis``):
+    (q, q_lower, q_upper, u_best), or None to defer.
+
+    The minimisers then nearly form circles of directions (valleys of rho), along which the
+    triangulation would need thousands of directions: the valleys are read off the
+    symmetric grasp's meridian, rho is sampled along each on a band of directions, and the
+    lowest point of the band is polished by the local search of `pair_quality`. q is that
+    exact radial value; q_lower, from the first grid's triangulation, is left unrefined.
+    """
+    found = _meridian(pr_sym, axis, VALLEY_SPAN)
+    if found is None:
+        return None
+    th, rho_sym, _, _, b1 = found
+    b2 = _cross(axis, b1)
+    inner = (rho_sym[1:-1] <= rho_sym[:-2]) & (rho_sym[1:-1] <= rho_sym[2:])
+    mins = np.flatnonzero(inner) + 1
+    mins = mins[rho_sym[mins] <= rho_sym.min() * (1.0 + BASIN_SPAN)][:2]
+    phi = 2.0 * np.pi * np.arange(VALLEY_PHI) / VALLEY_PHI
+    ring = np.cos(phi)[:, None] * b1 + np.sin(phi)[:, None] * b2  # (P, 3)
+    offs = VALLEY_STEP * np.arange(-2, 3)
+    U = np.concatenate([np.cos(th[m] + offs)[None, :, None] * axis + np.sin(th[m] + offs)[None, :, None] * ring[:, None, :]
+                        for m in mins]).reshape(-1, 3)
+    r_band, X_band, valid = radial(pr, U)
+    if not valid.all():
+        return None
+    k = int(np.argmin(r_band))
+    best_u, best_rho, best_x = U[k], float(r_band[k]), X_band[k]
+    # the valley floor at each phi (a parabola in th through the band's five points), then
+    # zoom: a parabola through the floors about the lowest phi, a finer band there
+    t_floor, f_floor = _floors(r_band.reshape(-1, 5), VALLEY_STEP)
+    j = int(np.argmin(f_floor))
+    m, jp = divmod(j, VALLEY_PHI)
+    t_c = th[mins[m]] + t_floor[j]
+    f3 = f_floor.reshape(-1, VALLEY_PHI)[m][[(jp - 1) % VALLEY_PHI, jp, (jp + 1) % VALLEY_PHI]]
+    step_p, step_t = 2.0 * np.pi / VALLEY_PHI, VALLEY_STEP
+    p_c = phi[jp] + step_p * _vertex3(f3)
+    for _ in range(VALLEY_ROUNDS):
+        step_p, step_t = step_p / 6.0, step_t / 4.0
+        ph = p_c + step_p * np.arange(-3, 4)
+        ring = np.cos(ph)[:, None] * b1 + np.sin(ph)[:, None] * b2
+        ts = t_c + step_t * np.arange(-2, 3)
+        U = (np.cos(ts)[None, :, None] * axis + np.sin(ts)[None, :, None] * ring[:, None, :]).reshape(-1, 3)
+        r_z, X_z, valid = radial(pr, U)
+        if not valid.all():
+            return None
+        k = int(np.argmin(r_z))
+        if r_z[k] < best_rho:
+            best_u, best_rho, best_x = U[k], float(r_z[k]), X_z[k]
+        t_floor, f_floor = _floors(r_z.reshape(-1, 5), step_t)
+        jp = int(np.clip(np.argmin(f_floor), 1, 5))
+        p_c = ph[jp] + step_p * _vertex3(f_floor[jp - 1: jp + 2])
+        t_c = t_c + t_floor[jp]
+    if best_rho <= 0.0:
+        return 0.0, 0.0, 0.0, best_u
+    if not verify(pr, best_u, best_x):
+        return None
+    rho0, _, _ = radial(pr, _ICO_V)
+    q_low = float(_triangle_distances(rho0[:, None] * _ICO_V, _ICO_F).min())
+    return best_rho, min(q_low, best_rho), best_rho, best_u
+
+
+_PARABOLA = np.linalg.pinv(np.stack([np.ones(5), np.arange(-2, 3), 0.5 * np.arange(-2, 3) ** 2], axis=1))
+
+
+def _floors(rows, step):
+    """Offsets (k,) and values (k,) of the minima of parabolas through rows (k, 5) of values
+    at offsets -2..2 times ``step`` (the middle value where a row is not convex)."""
+    c = rows @ _PARABOLA.T  # value, slope and curvature at the middle point
+    ok = c[:, 2] > 0.0
+    curv = np.where(ok, c[:, 2], 1.0)
+    dt = np.where(ok, np.clip(-c[:, 1] / curv, -2.0, 2.0), 0.0)
+    return step * dt, np.where(ok, c[:, 0] + c[:, 1] * dt + 0.5 * c[:, 2] * dt * dt, rows[:, 2])
+
+
+def _vertex3(f):
+    """Offset (in steps, within -1..1) of the vertex of the parabola through f (3,) at -1, 0, 1."""
+    curv = f[0] - 2.0 * f[1] + f[2]
+    return float(np.clip(0.5 * (f[0] - f[2]) / curv, -1.0, 1.0)) if curv > 0.0 else 0.0
+
+
+def _meridian_distances(th, rho):
+    """Distances from 0 to the segments of the half-section's radial points: segment 0 joins
+    point 0 to its mirror image across the axis, the last the last point to its image."""
+    P = np.stack([rho * np.cos(th), rho * np.sin(th)], axis=1)
+    A = np.concatenate([P[:1] * [1.0, -1.0], P])
+    B = np.concatenate([P, P[-1:] * [1.0, -1.0]])
+    d = B - A
+    dd = (d * d).sum(1)
+    t = np.clip(np.where(dd > 0.0, -(A * d).sum(1) / np.where(dd > 0.0, dd, 1.0), 0.0), 0.0, 1.0)
+    x = A + t[:, None] * d
+    return np.sqrt((x * x).sum(1))
+
+
+NEAR_SYMMETRIC = ("minimisers nearly form a curve of directions (near-symmetric grasp): "
+                  "the lower bound was not refined")
+
+
+def solve(points, normals, e_n, center, mu, f_max, l1, tol):
+    """Q of two contacts: (q, q_lower, q_upper, u_best, reason), or None where this module
+    does not apply or does not verify (the general solver then takes the grasp).
+
+    Grasps that are bodies of revolution about a line through the centre of mass go to
+    `meridian_quality`, grasps nearly so (NEAR_SYMMETRY) to `valley_quality`, the others to
+    `pair_quality`, and to `valley_quality` when that runs out of directions within
+    VALLEY_SYMMETRY.
+    """
+    pr = make_pair(points, normals, e_n, center, mu, f_max, l1)
+    if pr is None:
+        return None
+    asym, axis = asymmetry(points, normals, center)
+    if asym <= SYMMETRY_TOL:
+        found = meridian_quality(pr, axis, tol)
+        return None if found is None else (*found, None)
+    found = None if asym <= NEAR_SYMMETRY else pair_quality(pr, tol, VALLEY_BUDGET if asym <= VALLEY_SYMMETRY else None)
+    if found is not None:
+        return (*found, None)
+    if asym > VALLEY_SYMMETRY:
+        return None
+    on_axis = center + ((points - center) @ axis)[:, None] * axis
+    pr_sym = make_pair(on_axis, np.stack([axis, -axis]), e_n, center, mu, f_max, l1)
+    found = None if pr_sym is None else valley_quality(pr, pr_sym, axis, tol)
+    if found is None:
+        return None
+    q, q_low, q_up, u = found
+    return q, q_low, q_up, u, (None if q_low >= q_up * (1.0 - tol) else NEAR_SYMMETRIC)

@@ -319,11 +319,18 @@ def test_result_record():
         q.q = 1.0
 
 
-def test_circle_of_minimisers_is_reported():
+@pytest.mark.parametrize("gws", ["linf", "l1"])
+def test_circle_of_minimisers_closes_its_bracket(gws):
+    # a body of revolution about the grasp axis: the minimisers form a circle of directions
+    # at the angle of the profile edge's normal (1, k) from the axis (closed forms above:
+    # k = 1 / (2 mu) for linf, 1 / mu for l1); solved on the meridian, the bracket closes
     p, n, e = opposed()
-    q = grasp_quality(p, n, e, mu=MU, f_max=FMAX, center=ORIGIN)
-    assert q.q_lower < q.q_upper
-    assert "circle" in q.reason
+    q = grasp_quality(p, n, e, mu=MU, f_max=FMAX, center=ORIGIN, gws=gws)
+    k = 1 / (2 * MU) if gws == "linf" else 1 / MU
+    assert q.reason is None
+    assert q.q_upper - q.q_lower <= REL * q.q
+    assert rel_err(q.q, FMAX / np.sqrt(1 + k * k)) < REL
+    assert abs(q.worst_gravity[0]) == pytest.approx(1 / np.sqrt(1 + k * k), abs=1e-3)
 
 
 # ------------------------------------------------------------------------------- degenerate
