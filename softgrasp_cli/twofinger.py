@@ -400,7 +400,7 @@ def _cubic_largest_root(a, b, c):
     D = 0.25 * Q * Q + P**3 / 27.0
     sD = np.sqrt(np.maximum(D, 0.0))
     one = np.cbrt(-0.5 * Q + sD) + np.cbrt(-0.5 * Q - sD)
-    Pn = np.minimum(P, -1e-300)
+    Pn = np.where(D > 0.0, -1.0, np.minimum(P, -1e-300))  # D <= 0 needs P < 0
     arg = np.clip(1.5 * Q / Pn * np.sqrt(-3.0 / Pn), -1.0, 1.0)
     three = 2.0 * np.sqrt(-Pn / 3.0) * np.cos(np.arccos(arg) / 3.0)
     return np.where(D > 0.0, one, three) - a / 3.0

@@ -1,0 +1,190 @@
+"""Tests of softgrasp_cli.twofinger: the closed-form radial function and the certified bound.
+
+Expected values come from elsewhere: the closed-form profile of two opposed pads (derived in
+test_quality.py), linear programs over sampled friction ellipsoids, numpy's polynomial roots,
+brute-force sampling of triangles, and the general solver of softgrasp_cli.quality (a
+separate method: smoothed dual search and exact KKT polish, with its own certified bracket).
+"""
+
+import numpy as np
+import pytest
+
+import softgrasp_cli.quality as general
+from softgrasp_cli import twofinger
+from test_quality import FMAX, MU, brute_generators, brute_radial, fibonacci, opposed, random_grasp
+
+
+def radial_at(p, n, e, c, U, l1=False):
+    pair = twofinger.make_pair(p, n, e, c, MU, FMAX, l1)
+    rho, x, valid = twofinger.radial(pair, np.atleast_2d(U))
+    assert valid.all()
+    return rho, x, pair
+
+
+def general_quality(p, n, e, c, l1=False):
+    """The general solver, bypassing the two-finger dispatch of grasp_quality."""
+    gr = general._make_grasp(p, n, general._default_t1(n), e, c, MU, FMAX, l1)
+    return general._quality(gr, 1e-6)
+
+
+# ------------------------------------------------------------------------- radial function
+
+
+@pytest.mark.parametrize("theta_deg", [10.0, 25.0, 40.0, 60.0, 80.0, 90.0])
+def test_radial_of_opposed_pads_matches_the_profile(theta_deg):
+    # pads at x = -+a pressing +-x, centre of mass at 0: W_int is the body of revolution
+    # bounded by F_x <= f_max, F_x + k |T| <= f_max (k = 1 / (2 mu)) and |T| <= 2 mu f_max
+    # (each finger carries at most mu f_max across); along (cos th, sin th) the radial value
+    # is the nearest of the three
+    p, n, e = opposed(e=(0.01, 0.01))
+    th = np.radians(theta_deg)
+    u = np.array([np.cos(th), np.sin(th) * np.cos(0.3), np.sin(th) * np.sin(0.3)])
+    rho, _, _ = radial_at(p, n, e, np.zeros(3), u)
+    k = 1.0 / (2.0 * MU)
+    expected = min(FMAX / np.cos(th) if np.cos(th) > 1e-12 else np.inf,
+                   FMAX / (np.cos(th) + k * np.sin(th)), 2.0 * MU * FMAX / np.sin(th))
+    assert rho[0] == pytest.approx(expected, rel=1e-12)
+
+
+@pytest.mark.parametrize("gws", ["linf", "l1"])
+@pytest.mark.parametrize("seed", [21, 22, 23])
+def test_radial_against_lp_over_sampled_ellipsoids(gws, seed):
+    # an LP over points of the friction ellipsoids is an inner approximation: never above
+    # the exact radial value, and within 3 % of it with 960 samples per finger
+    rng = np.random.default_rng(seed)
+    p, n, e, c = random_grasp(rng, 2)
+    gen = brute_generators(p, n, e, c, 960)
+    dirs = fibonacci(6)
+    rho, _, _ = radial_at(p, n, e, c, dirs, gws == "l1")
+    for d, r in zip(dirs, rho):
+        lp = brute_radial(gen, 2, d, gws == "l1")
+        assert lp <= r * (1 + 1e-9)
+        assert lp >= r * (1 - 0.03)
+
+
+@pytest.mark.parametrize("gws", ["linf", "l1"])
+def test_radial_matches_the_general_solvers_max_weight(gws):
+    # the general solver's radial function (smoothed dual, then exact KKT polish)
+    rng = np.random.default_rng(31)
+    p, n, e, c = random_grasp(rng, 2)
+    gr = general._make_grasp(p, n, general._default_t1(n), e, c, MU, FMAX, gws == "l1")
+    dirs = fibonacci(12)
+    rho, _, _ = radial_at(p, n, e, c, dirs, gws == "l1")
+    for d, r in zip(dirs, rho):
+        assert r == pytest.approx(general._radial(gr, d), rel=1e-8)
+
+
+def test_radial_optimum_satisfies_kkt_and_a_scaled_point_does_not():
+    rng = np.random.default_rng(32)
+    p, n, e, c = random_grasp(rng, 2)
+    u = fibonacci(5)[2]
+    rho, x, pair = radial_at(p, n, e, c, u)
+    assert twofinger.verify(pair, u, x[0])
+    assert not twofinger.verify(pair, u, 0.5 * x[0])  # feasible but not optimal
+
+
+def test_quartic_candidates_contain_every_real_root():
+    rng = np.random.default_rng(33)
+    coef = rng.normal(size=(300, 5))
+    coef[::7, 1] = 0.0  # some with structure
+    coef[::11, 3] = 0.0
+    got = twofinger._quartic_real_parts(coef)
+    for row, cand in zip(coef, got):
+        for z in np.roots(row):
+            if abs(z.imag) < 1e-9 * (1 + abs(z)):
+                assert np.min(np.abs(cand - z.real)) < 1e-6 * (1 + abs(z.real))
+
+
+# --------------------------------------------------------------------------- triangulation
+
+
+def spherical_area(V, F):
+    A, B, C = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    num = np.abs((A * np.cross(B, C)).sum(1))
+    den = 1 + (A * B).sum(1) + (B * C).sum(1) + (C * A).sum(1)
+    return 2 * np.arctan2(num, den)
+
+
+def test_refined_triangulation_still_tiles_the_sphere():
+    mesh = twofinger._Mesh(twofinger._ICO_V, twofinger._ICO_F)
+    rng = np.random.default_rng(34)
+    for _ in range(4):  # split random subsets, leaving T-junctions
+        sel = rng.random(len(mesh.F)) < 0.3
+        child, mids, ends = mesh.split(mesh.F[sel])
+        mesh.F = np.concatenate([mesh.F[~sel], child])
+    assert np.allclose(np.linalg.norm(mesh.V, axis=1), 1.0)
+    assert spherical_area(mesh.V, mesh.F).sum() == pytest.approx(4 * np.pi, rel=1e-12)
+    # an edge shared by two split triangles got one midpoint
+    assert len(np.unique(np.round(mesh.V, 12), axis=0)) == len(mesh.V)
+
+
+def test_triangle_distances_against_sampling():
+    rng = np.random.default_rng(35)
+    P = rng.normal(size=(60, 3)) + np.array([0.0, 0.0, 0.5])
+    F = rng.integers(0, 60, size=(40, 3))
+    F = F[(F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 0] != F[:, 2])]
+    got = twofinger._triangle_distances(P, F)
+    w = rng.dirichlet(np.ones(3), size=20000)
+    for f, d in zip(F, got):
+        pts = w @ P[f]
+        sampled = np.linalg.norm(pts, axis=1).min()
+        assert d <= sampled + 1e-12
+        assert d >= sampled - 0.02 * np.linalg.norm(P[f] - P[f].mean(0), axis=1).max()
+
+
+# -------------------------------------------------------------------------------- quality
+
+
+@pytest.mark.parametrize("gws", ["linf", "l1"])
+@pytest.mark.parametrize("seed", [41, 42, 43, 44, 45])
+def test_bracket_agrees_with_the_general_solver(gws, seed):
+    rng = np.random.default_rng(seed)
+    p, n, e, c = random_grasp(rng, 2)
+    found = twofinger.solve(p, n, e, c, MU, FMAX, gws == "l1", 1e-6)
+    assert found is not None
+    q, q_lower, q_upper, u, reason = found
+    ref = general_quality(p, n, e, c, gws == "l1")
+    # both brackets hold the same Q
+    assert q_lower <= ref.q_upper * (1 + 1e-12)
+    assert ref.q_lower <= q_upper * (1 + 1e-12)
+    assert reason is None and q_upper - q_lower <= 1e-6 * q
+    assert q == pytest.approx(ref.q, rel=1e-6)
+    assert np.linalg.norm(u) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_body_of_revolution_goes_to_the_meridian():
+    p, n, e = opposed(e=(0.004, 0.009))
+    asym, axis = twofinger.asymmetry(p, n, np.array([0.005, 0.0, 0.0]))
+    assert asym <= twofinger.SYMMETRY_TOL
+    assert abs(axis[0]) == pytest.approx(1.0)
+    # off the axis it is not
+    assert twofinger.asymmetry(p, n, np.array([0.0, 0.01, 0.0]))[0] > 0.1
+
+
+@pytest.mark.parametrize("off", [1e-6, 1e-5, 1e-4])
+def test_near_symmetric_valley_search_finds_the_lowest_point(off):
+    # a slightly asymmetric pair: q from the valley search is an exact radial value (an
+    # upper bound of Q), no higher than the general solver's (a support value, also an upper
+    # bound), and no radial value on a dense grid of directions is lower (brute force)
+    rng = np.random.default_rng(46)
+    a = rng.normal(size=3)
+    a /= np.linalg.norm(a)
+    p = np.array([0.04 * a, -0.04 * a]) + off * 0.04 * rng.normal(size=(2, 3))
+    n = np.array([-a, a])
+    e = np.array([0.006, 0.008])
+    c = 0.002 * a
+    q, q_lower, q_upper, u, reason = twofinger.solve(p, n, e, c, MU, FMAX, False, 1e-6)
+    ref = general_quality(p, n, e, c)
+    assert q_lower <= q <= q_upper
+    assert q <= ref.q * (1 + 1e-9)
+    assert q_lower <= ref.q
+    # dense grid: the valley at the angle of u from the axis, all the way round, +-0.02 rad
+    b1 = np.cross(a, [0.3, 0.5, 0.7])
+    b1 /= np.linalg.norm(b1)
+    b2 = np.cross(a, b1)
+    th0 = np.arccos(np.clip(u @ a, -1, 1))
+    th = th0 + np.linspace(-0.02, 0.02, 41)
+    ph = np.linspace(0, 2 * np.pi, 1440, endpoint=False)
+    U = (np.cos(th)[:, None, None] * a + np.sin(th)[:, None, None] * (np.cos(ph)[None, :, None] * b1 + np.sin(ph)[None, :, None] * b2)).reshape(-1, 3)
+    rho, _, _ = radial_at(p, n, e, c, U)
+    assert rho.min() >= q * (1 - 1e-6)
