@@ -138,7 +138,7 @@ def main(argv=None) -> dict:
         print(f"{name}: {row}", file=sys.stderr)
 
     scan = next(c for c in cases if c[0] == "scan-130k")
-    many = meshes.scan_grasps(8 * args.candidates)
+    many = meshes.scan_grasps(24 * args.candidates)  # enough that pool start-up is a small share
     tp1 = throughput(scan[1], many, 1, max(2, repeats // 2))
     tp2 = throughput(scan[1], many, 2, max(2, repeats // 2))
 

@@ -16,6 +16,11 @@ Mathematics (DESIGN.md, Conventions). Finger ``i`` applies ``f = f_n n + f_t`` a
 ``f_max * max(0, g)`` with ``g = c_n + mu * sqrt(|c_t|^2 + e_n^2 c_tau^2)``, and
 ``h(u) = min_lam H(u, lam)``, ``H`` the sum (linf) or the maximum (l1) of those values.
 
+Two contacts go first to `softgrasp_cli.twofinger` (the radial function in closed form and
+a certified triangulation of the sphere, several times faster); the method below takes
+three or more fingers and the two-finger grasps that module leaves (a point contact, or an
+optimum that does not verify).
+
 Method (why: DESIGN.md asks for the exact ellipsoid, 1e-6, determinism and speed; the
 force space is only 3-D and each inner problem has 3 unknowns, but the minimum over the
 sphere is non-convex and the support function has kinks, so a smooth search finds the

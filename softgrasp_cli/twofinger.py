@@ -87,9 +87,9 @@ NEAR_SYMMETRY = 1e-3
 #: are searched along their valleys too.
 VALLEY_SYMMETRY = 1e-2
 VALLEY_BUDGET = 1200
-VALLEY_PHI = 48
+VALLEY_PHI = 24
 VALLEY_STEP = 0.01
-VALLEY_ROUNDS = 4
+VALLEY_ROUNDS = 3
 VALLEY_SPAN = 1e-4
 MID_DIP = 0.25
 #: The bracket is closed to this share of tol, so that q (its upper end) is within tol of
@@ -145,7 +145,10 @@ def _generic_rotation():
 
 _ICO_V, _ICO_F = _icosphere(START_LEVEL)
 _ICO_V = _ICO_V @ _generic_rotation().T
-for _a in (_ICO_V, _ICO_F):
+#: The coarser tiling whose bound `valley_quality` reports (its bracket stays open anyway).
+_COARSE_V, _COARSE_F = _icosphere(1)
+_COARSE_V = _COARSE_V @ _generic_rotation().T
+for _a in (_ICO_V, _ICO_F, _COARSE_V, _COARSE_F):
     _a.setflags(write=False)
 
 
@@ -848,9 +851,12 @@ def valley_quality(pr, pr_sym, axis, tol):
     offs = VALLEY_STEP * np.arange(-2, 3)
     U = np.concatenate([np.cos(th[m] + offs)[None, :, None] * axis + np.sin(th[m] + offs)[None, :, None] * ring[:, None, :]
                         for m in mins]).reshape(-1, 3)
-    r_band, X_band, valid = radial(pr, U)
+    # the lower bound's tiling rides along
+    n_band = len(U)
+    r_all, X_all, valid = radial(pr, np.concatenate([U, _COARSE_V]))
     if not valid.all():
         return None
+    r_band, X_band, rho0 = r_all[:n_band], X_all[:n_band], r_all[n_band:]
     k = int(np.argmin(r_band))
     best_u, best_rho, best_x = U[k], float(r_band[k]), X_band[k]
     # the valley floor at each phi (a parabola in th through the band's five points), then
@@ -882,8 +888,7 @@ def valley_quality(pr, pr_sym, axis, tol):
         return 0.0, 0.0, 0.0, best_u
     if not verify(pr, best_u, best_x):
         return None
-    rho0, _, _ = radial(pr, _ICO_V)
-    q_low = float(_triangle_distances(rho0[:, None] * _ICO_V, _ICO_F).min())
+    q_low = float(_triangle_distances(rho0[:, None] * _COARSE_V, _COARSE_F).min())
     return best_rho, min(q_low, best_rho), best_rho, best_u
 
 
