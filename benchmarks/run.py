@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks import meshes
+from benchmarks import bench_quality, meshes
 from softgrasp_cli import pads
 from softgrasp_cli.mesh import load_mesh
 from softgrasp_cli.patch import press_pad
@@ -142,6 +142,7 @@ def main(argv=None) -> dict:
     tp1 = throughput(scan[1], many, 1, max(2, repeats // 2))
     tp2 = throughput(scan[1], many, 2, max(2, repeats // 2))
 
+    q_figures = bench_quality.run(repeats=10 if args.quick else 50)
     result = {
         "machine": {"cpu_count": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
                     "processor": _cpu_name()},
@@ -150,10 +151,12 @@ def main(argv=None) -> dict:
         "meshes": rows,
         "throughput_scan_130k": {"workers_1_per_s": tp1, "workers_2_per_s": tp2, "speedup": tp2 / tp1,
                                  "candidates": len(many), "includes_mesh_preparation": False},
+        "quality": q_figures,
     }
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / "latest.json").write_text(json.dumps(result, indent=2) + "\n")
     _print(result)
+    bench_quality.print_table(q_figures)
     return result
 
 

@@ -163,7 +163,7 @@ class Pair:
     contact, contacts that coincide, or both normals orthogonal to the contacts' line).
     """
 
-    __slots__ = ("Yt", "Yt_flat", "Ys", "Ps", "Pi", "E", "mu", "l1", "length", "f_max")
+    __slots__ = ("Yt", "Yt_flat", "Ys", "Ps", "PsT", "Pi", "E", "Et", "mu", "l1", "length", "f_max")
 
     def __init__(self, Yt, Ys, mu, l1, length, f_max):
         self.Yt, self.Ys, self.mu, self.l1, self.length, self.f_max = Yt, Ys, mu, l1, length, f_max
@@ -173,6 +173,7 @@ class Pair:
         self.Ps = np.linalg.pinv(Ys)
         self.Pi = np.eye(4)[None] - Ys @ self.Ps
         self.E = np.stack([np.linalg.svd(Ys[i], full_matrices=True)[0][:, 2:] for i in range(2)])
+        self.PsT, self.Et = np.swapaxes(self.Ps, 1, 2).copy(), np.swapaxes(self.E, 1, 2).copy()
 
 
 def make_pair(points, normals, e_n, center, mu, f_max, l1):
@@ -266,9 +267,9 @@ def _radial(pr, U):
     # nu the normal of the image of Y in R^4; then x = M y. With the constant columns Ys:
     # wt = Pi yt (yt's part off their span), nu = wt turned by 90 degrees in that span's
     # complement, t = wt.y / |wt|^2 and (s, sig) = Ps (y - yt t).
-    wt = np.einsum("iab,nib->nia", pr.Pi, yt)
-    we = np.einsum("iab,nia->nib", pr.E, wt)  # (N, 2, 2): coordinates in the complement
-    nu = np.einsum("iab,nib->nia", pr.E, np.stack([-we[..., 1], we[..., 0]], axis=-1))
+    wt = (pr.Pi @ yt[..., None])[..., 0]
+    we = (pr.Et @ wt[..., None])[..., 0]  # (N, 2, 2): coordinates in the complement
+    nu = (pr.E @ np.stack([-we[..., 1], we[..., 0]], axis=-1)[..., None])[..., 0]
     w2 = (wt * wt).sum(-1)
     nup = nu[..., 1:]
     nn = np.sqrt((nup * nup).sum(-1))
@@ -285,7 +286,7 @@ def _radial(pr, U):
     Yj[:, :, 1, 1:] = (mu * rad)[..., None] * b1
     Yj[:, :, 2, 1:] = (mu * rad)[..., None] * b2
     xt = (Yj @ wt[..., None])[..., 0] / w2[..., None]  # (N, 2, 3)
-    Xs = np.einsum("iab,nitb->nita", pr.Ps, Yj - xt[..., None] * yt[:, :, None, :])  # (N, 2, 3, 2)
+    Xs = (Yj - xt[..., None] * yt[:, :, None, :]) @ pr.PsT  # (N, 2, 3, 2)
     X = np.empty((N, 2, 3, 3))  # terms (1, cos, sin) x components (t, s, sig)
     X[..., 0] = xt
     X[..., 1:] = Xs
@@ -310,9 +311,10 @@ def _radial(pr, U):
     k1 = phi.shape[1] // 2
     phi = np.concatenate([phi, _two_cone_roots(mu, X[0::2], Y[:, 1])], axis=1)
     Xn = X.reshape(N, 2, 3, 3)
-    Xsel = np.concatenate([np.repeat(Xn[:, :1], k1, axis=1), np.repeat(Xn[:, 1:], k1, axis=1),
-                           np.repeat(Xn[:, :1], 4, axis=1)], axis=1)  # (N, K, 3, 3)
-    rays = Xsel[:, :, 0] + np.cos(phi)[..., None] * Xsel[:, :, 1] + np.sin(phi)[..., None] * Xsel[:, :, 2]
+    cone = np.zeros(phi.shape[1], dtype=np.int64)  # the cone whose boundary each angle is on
+    cone[k1:2 * k1] = 1
+    Xk = Xn[:, cone]  # (N, K, 3 terms, 3)
+    rays = Xk[:, :, 0] + np.cos(phi)[..., None] * Xk[:, :, 1] + np.sin(phi)[..., None] * Xk[:, :, 2]
     # every constraint at every candidate ray
     yy = rays @ Y.transpose(0, 3, 1, 2).reshape(N, 3, 8)  # (N, K, 8)
     fn = yy[:, :, 0::4]
@@ -333,32 +335,35 @@ def _radial(pr, U):
 
 def _two_cone_roots(mu, X, Yo):
     """phi (N, 4) on cone 1's boundary rays X (N, 3 terms, 3) where cone 2 (rows Yo (N, 4, 3))
-    is met: the roots of a second-degree trigonometric polynomial, a quartic in tan(phi / 2)
-    solved in closed form and polished by Newton's method in phi. A complex root gives its
-    real part (a candidate that the feasibility check then judges), so none is lost."""
+    is met: the roots of a second-degree trigonometric polynomial in phi, a quartic in
+    tan((phi - PHI0) / 2) solved in closed form and polished by Newton's method. A complex
+    root gives its real part (a candidate that the feasibility check then judges), so none
+    is lost; the fixed turn PHI0 keeps the quartic's degree unless a root lies at PHI0 + pi."""
     V = X @ np.swapaxes(Yo, 1, 2)  # (N, 3 terms, 4): cone 2's local vector along the rays
-    Vm = V.copy()
-    Vm[:, :, 0] *= -mu * mu
-    p = Vm @ np.swapaxes(V, 1, 2)  # (N, 3, 3): |V'|^2 - mu^2 V0^2 as a quadratic form
+    p = (V * np.array([-mu * mu, 1.0, 1.0, 1.0])) @ np.swapaxes(V, 1, 2)  # |V'|^2 - mu^2 V0^2
     c0 = p[:, 0, 0] + 0.5 * (p[:, 1, 1] + p[:, 2, 2])
-    c1, s1 = 2.0 * p[:, 0, 1], 2.0 * p[:, 0, 2]
-    c2, s2 = 0.5 * (p[:, 1, 1] - p[:, 2, 2]), p[:, 1, 2]
-    # turn phi by a quarter where q(pi) is small: the quartic's leading coefficient
-    turn = np.abs(c0 - c1 + c2) < np.abs(c0 + c1 - c2) * 0.5
-    c1, s1 = np.where(turn, s1, c1), np.where(turn, -c1, s1)
-    c2, s2 = np.where(turn, -c2, c2), np.where(turn, -s2, s2)
+    a1, b1 = 2.0 * p[:, 0, 1], 2.0 * p[:, 0, 2]
+    a2, b2 = 0.5 * (p[:, 1, 1] - p[:, 2, 2]), p[:, 1, 2]
+    # in psi = phi - PHI0: c0 + c1 cos psi + s1 sin psi + c2 cos 2psi + s2 sin 2psi
+    co = np.empty((len(p), 5, 1))
+    co[:, 0, 0] = c0
+    co[:, 1, 0] = c1 = a1 * _C1 + b1 * _S1
+    co[:, 2, 0] = s1 = b1 * _C1 - a1 * _S1
+    co[:, 3, 0] = c2 = a2 * _C2 + b2 * _S2
+    co[:, 4, 0] = s2 = b2 * _C2 - a2 * _S2
     coef = np.stack([c0 - c1 + c2, 2.0 * s1 - 4.0 * s2, 2.0 * c0 - 6.0 * c2, 2.0 * s1 + 4.0 * s2, c0 + c1 + c2], axis=1)
-    t = _quartic_real_parts(coef)
-    x = 2.0 * np.arctan(t) + np.where(turn, 0.5 * np.pi, 0.0)[:, None]
-    co = np.stack([c0, c1, s1, c2, s2], axis=1)[:, :, None]
-    co = np.where(turn[:, None, None], np.stack([c0, -s1, c1, -c2, -s2], axis=1)[:, :, None], co)
+    x = 2.0 * np.arctan(_quartic_real_parts(coef))
     for _ in range(NEWTON_STEPS):
         cx, sx = np.cos(x), np.sin(x)
         c2x, s2x = cx * cx - sx * sx, 2.0 * sx * cx
         f = co[:, 0] + co[:, 1] * cx + co[:, 2] * sx + co[:, 3] * c2x + co[:, 4] * s2x
         df = co[:, 2] * cx - co[:, 1] * sx + 2.0 * (co[:, 4] * c2x - co[:, 3] * s2x)
         x = x - np.clip(np.where(df != 0.0, f / df, 0.0), -0.2, 0.2)
-    return x
+    return x + PHI0
+
+
+PHI0 = 1.0
+_C1, _S1, _C2, _S2 = np.cos(PHI0), np.sin(PHI0), np.cos(2 * PHI0), np.sin(2 * PHI0)
 
 
 def _quartic_real_parts(coef):
@@ -387,12 +392,12 @@ def _quartic_real_parts(coef):
         root = np.sqrt(np.maximum(B * B - 4.0 * C, 0.0))
         out[:, j] = 0.5 * (-B + root)
         out[:, j + 1] = 0.5 * (-B - root)
-    # q = 0: y^4 + p y^2 + r, z = y^2 (a complex z gives its real part, zero)
-    disc = np.sqrt(np.maximum(p * p - 4.0 * r, 0.0))
-    z1 = np.sqrt(np.maximum(0.5 * (-p + disc), 0.0))
-    z2 = np.sqrt(np.maximum(0.5 * (-p - disc), 0.0))
-    bi = np.stack([z1, -z1, z2, -z2], axis=1)
-    out = np.where(tiny[:, None], bi, out)
+    if tiny.any():  # q = 0: y^4 + p y^2 + r, z = y^2 (a complex z gives its real part, 0)
+        pt, rt = p[tiny], r[tiny]
+        disc = np.sqrt(np.maximum(pt * pt - 4.0 * rt, 0.0))
+        z1 = np.sqrt(np.maximum(0.5 * (-pt + disc), 0.0))
+        z2 = np.sqrt(np.maximum(0.5 * (-pt - disc), 0.0))
+        out[tiny] = np.stack([z1, -z1, z2, -z2], axis=1)
     return out - 0.25 * b[:, None]
 
 
@@ -760,7 +765,10 @@ def asymmetry(points, normals, center):
     contacts' distances from the line through ``center`` along the mean normal, over the
     grasp's size. Returns (asymmetry, unit axis)."""
     axis = normals[0] - normals[1]
-    axis /= np.linalg.norm(axis)
+    length = float(np.linalg.norm(axis))
+    if length < 1.0:  # normals more than 60 degrees from opposite: far from any axis
+        return np.inf, normals[0]
+    axis = axis / length
     r = points - center
     size = max(float(np.linalg.norm(r, axis=1).max()), 1e-300)
     off = float(np.linalg.norm(np.cross(r, axis), axis=1).max()) / size
