@@ -89,7 +89,7 @@ VALLEY_SYMMETRY = 1e-2
 VALLEY_BUDGET = 1200
 VALLEY_PHI = 24
 VALLEY_STEP = 0.01
-VALLEY_ROUNDS = 3
+VALLEY_ROUNDS = 2
 VALLEY_SPAN = 1e-4
 MID_DIP = 0.25
 #: The bracket is closed to this share of tol, so that q (its upper end) is within tol of
