@@ -54,7 +54,7 @@ FEAS_TOL = 1e-10
 #: Subdivision: at most this many rounds, this many levels at once per triangle and this
 #: many directions in all (the grasp then goes back to the general solver).
 MAX_ROUNDS = 8
-MAX_DEPTH = 6
+MAX_DEPTH = 4
 MAX_DIRECTIONS = 3000
 #: The subdivision aims this many times tol below the current q_upper (which still falls
 #: as directions are added), so that a round seldom leaves a few triangles for the next.
