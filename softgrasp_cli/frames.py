@@ -77,3 +77,27 @@ def matrix_from_quaternion(q) -> np.ndarray:
         [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
         [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
     ])
+
+
+def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross products of (..., 3) arrays (cheaper than np.cross on small batches)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out
+
+
+def perp_rows(n: np.ndarray) -> np.ndarray:
+    """Unit rows orthogonal to the unit rows of n (k, 3), branch-free (Duff et al. 2017);
+    ``(perp, n x perp, n)`` is right-handed."""
+    x, y, z = n[:, 0], n[:, 1], n[:, 2]
+    sgn = np.where(z >= 0.0, 1.0, -1.0)
+    a = -1.0 / (sgn + z)
+    out = np.empty(n.shape)
+    out[:, 0] = 1.0 + sgn * x * x * a
+    out[:, 1] = sgn * x * y * a
+    out[:, 2] = -sgn * x
+    return out

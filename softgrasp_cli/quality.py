@@ -64,7 +64,7 @@ from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, QhullError
 from scipy.special import expit
 
-from . import twofinger
+from . import radial, twofinger
 
 __all__ = ["Quality", "grasp_quality", "max_weight", "linearised_quality", "ferrari_canny"]
 
@@ -1656,8 +1656,8 @@ def max_weight(direction, points, normals, e_n, *, mu, f_max, center, gws="linf"
     if _degenerate_reason(points, e_n) is not None:
         return 0.0
     if len(points) == 2:
-        pair = twofinger.make_pair(points, normals, e_n, center, mu, f_max, l1)
-        w = None if pair is None else twofinger.weight_along(pair, -d)
+        pair = radial.make_pair(points, normals, e_n, center, mu, f_max, l1)
+        w = None if pair is None else radial.weight_along(pair, -d)
         if w is not None:
             return w
     gr = _make_grasp(points, normals, _default_t1(normals), e_n, center, mu, f_max, l1)

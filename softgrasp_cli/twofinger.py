@@ -1,56 +1,33 @@
-"""Q of a two-finger grasp: the exact radial function of W_int and a certified triangulation.
+"""Q of a two-finger grasp: the exact radial function (`radial`) over a certified tiling of
+the sphere of directions (`tiling`).
 
-Why a method of its own: with two fingers the zero-moment condition leaves, for a net force
-``t u`` along a fixed direction ``u``, only two unknowns (a squeeze ``s`` along the line of
-the contacts and a split ``sig`` of the torsion), so the radial function
-``rho(u) = max{t : t u in W_int}`` is a 3-variable second-order cone program that can be
-solved in closed form, for hundreds of directions in one batch of numpy operations.
-
-Radial problem (f_max = 1, lengths scaled to the grasp). With ``x = (t, s, sig)`` every
-finger quantity is linear in ``x``: finger ``i``'s local vector
-``y_i = (f_n, f_t . t1, f_t . t2, tau / e_n) = Y_i x``, ``Y_i`` (4, 3), whose first column
-depends linearly on ``u``. Its friction set is the cone ``C_i: |Z_i x| <= mu a_i . x``
-(``a_i``, ``Z_i`` the rows of ``Y_i``) and the force bound ``a_i . x <= 1`` (linf) or
-``(a_1 + a_2) . x <= 1`` (l1). The cones are homogeneous, so ``rho`` is the largest ratio
-``t / N(x)`` over rays of ``C_1 & C_2``, ``N = max(a_1 . x, a_2 . x)`` (linf) or
-``a_1 . x + a_2 . x`` (l1). The optimal ray is one of finitely many candidates:
-
-- a critical ray of the ratio on the boundary of one cone (``N`` one linear piece): the
-  boundary rays of ``C_i`` are ``Y_i^+ (1, mu w(phi))`` with ``w`` on a circle, so the
-  ratio is a quotient of first-degree trigonometric polynomials in ``phi``: closed form;
-- a kink ray of ``N`` (``a_1 . x = a_2 . x``, both fingers at f_max) on a cone's boundary:
-  closed form;
-- a ray on both cones' boundaries: the roots of a second-degree trigonometric polynomial,
-  bracketed on a fixed grid of ``phi`` and polished by Newton's method.
-
-The largest ratio over the feasible candidates (checked against every constraint) is
-``rho(u)``, and ``rho(u) u`` is a point of W_int.
-
-Bound. ``Q = min rho`` over the sphere. Tile the sphere by spherical triangles with the
-directions ``u_j`` at their vertices (refined where needed: the children of a triangle
-tile it, T-junctions allowed). The tetrahedron ``(0, rho_a u_a, rho_b u_b, rho_c u_c)`` is
-inside W_int (convex, contains 0), so along every direction of the triangle the radial
-function is at least the distance from 0 to the triangle of its three points. The least of
-those distances is ``q_lower``; the least ``rho_j`` is ``q_upper``. Triangles whose bound
-is short of ``q_upper (1 - tol)`` are subdivided, deeper the further short they are, until
+``Q = min rho`` over the sphere. `pair_quality` tiles the sphere by spherical triangles with
+radial points on their vertices: the least distance from 0 to a triangle is ``q_lower``, the
+least ``rho`` is ``q_upper``, and triangles short of ``q_upper (1 - tol)`` are subdivided,
+deeper the further short they are (a local search with quadratic models about the lowest
+minima rides along, predicting rho where the subdivision decides how deep to go), until
 none is. The optimum at the best direction is verified by its KKT conditions, so
-``q_upper`` is exact to rounding; ``q`` is ``q_upper``, within ``tol`` of Q when the bracket
-closes.
+``q_upper`` is exact to rounding; ``q`` is ``q_upper``, within ``tol`` of Q when the
+bracket closes.
+
+A grasp that is a body of revolution about a line through the centre of mass has W_int a
+body of revolution: `meridian_quality` solves it on one meridian (a one-dimensional bound).
+A grasp nearly so has its minimisers nearly on circles of directions, where a tiling needs
+thousands of directions: `valley_quality` searches along those circles and leaves the
+bracket open. `solve` chooses.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import nnls
 
-#: Newton steps polishing the two-cone roots after the closed form.
-NEWTON_STEPS = 1
+from . import tiling
+from .frames import cross_rows, perp_rows
+from .radial import make_pair, radial, verify
+
 #: Predicted shrink of a triangle's shortfall per split (a quarter for a smooth surface; a
 #: little more, so that a round seldom leaves a few triangles for the next).
 SAG_DECAY = 0.35
-#: Constraint violation (relative to the finger's force scale) a candidate may have and
-#: still count as feasible: rounding.
-FEAS_TOL = 1e-10
 #: Subdivision: at most this many rounds, this many levels at once per triangle and this
 #: many directions in all (the grasp then goes back to the general solver).
 MAX_ROUNDS = 8
@@ -59,12 +36,13 @@ MAX_DIRECTIONS = 3000
 #: The subdivision aims this many times tol below the current q_upper (which still falls
 #: as directions are added), so that a round seldom leaves a few triangles for the next.
 SPLIT_AIM = 2.0
-#: The local search's hexagon: first radius (rad), shrink per round, and the radius below
-#: which it stops (the minimiser is then known far better than the bracket needs).
+#: The local search's hexagon: largest first radius (rad), shrink per round, and the radius
+#: below which it stops (the minimiser is then known far better than the bracket needs).
 STENCIL_START = 0.03
 STENCIL_SHRINK = 0.1
 STENCIL_END = 1e-6
-#: Local minima of the first grid within this fraction of the lowest get a local search (at most BASINS).
+#: Local minima of the first grid within this fraction of the lowest get a local search
+#: (at most BASINS in all).
 BASIN_SPAN = 0.02
 BASINS = 4
 #: Later rounds start searches at new local minima this close to the lowest value (a
@@ -91,438 +69,18 @@ VALLEY_PHI = 24
 VALLEY_STEP = 0.01
 VALLEY_ROUNDS = 2
 VALLEY_SPAN = 1e-4
+#: Where no model reaches, a new vertex is predicted by the mean of its edge's ends less
+#: this share of the parent triangle's shortfall.
 MID_DIP = 0.25
 #: The bracket is closed to this share of tol, so that q (its upper end) is within tol of
 #: Q relative to Q itself, not only to q.
 BRACKET_SHARE = 0.9
-#: Starting triangulation: the icosahedron subdivided this many times (162 vertices).
-START_LEVEL = 2
-
-
-def _icosphere(level):
-    """Unit vertices (n, 3) and triangles (k, 3) of a subdivided icosahedron."""
-    g = (1.0 + 5.0**0.5) / 2.0
-    v = np.array([[-1, g, 0], [1, g, 0], [-1, -g, 0], [1, -g, 0], [0, -1, g], [0, 1, g],
-                  [0, -1, -g], [0, 1, -g], [g, 0, -1], [g, 0, 1], [-g, 0, -1], [-g, 0, 1]], dtype=float)
-    f = np.array([[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4],
-                  [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8],
-                  [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]])
-    v /= np.linalg.norm(v, axis=1, keepdims=True)
-    for _ in range(level):
-        v, f, _ = _split(v, f)
-    return v, f
-
-
-def _split(v, f):
-    """Split every triangle of f into four; new vertices on the edges' great-circle midpoints.
-
-    Returns vertices (old first), children (4k, 3) and the count of old vertices.
-    """
-    n = len(v)
-    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
-    key = np.sort(e, axis=1)
-    uniq, inv = np.unique(key[:, 0] * (n + 4 * len(f)) + key[:, 1], return_inverse=True)
-    a, b = uniq // (n + 4 * len(f)), uniq % (n + 4 * len(f))
-    mid = v[a] + v[b]
-    mid /= np.linalg.norm(mid, axis=1, keepdims=True)
-    k = len(f)
-    m = n + inv.reshape(3, k)
-    m01, m12, m20 = m
-    child = np.concatenate([
-        np.stack([f[:, 0], m01, m20], axis=1), np.stack([m01, f[:, 1], m12], axis=1),
-        np.stack([m20, m12, f[:, 2]], axis=1), np.stack([m01, m12, m20], axis=1)])
-    return np.concatenate([v, mid]), child, n
-
-
-def _generic_rotation():
-    """A fixed rotation (quaternion w, x, y, z below) turning the grid off the coordinate axes,
-    along which hand-made grasps put their symmetry axes: there the cones degenerate."""
-    w, x, y, z = np.array([0.9, 0.31, -0.27, 0.17]) / np.linalg.norm([0.9, 0.31, -0.27, 0.17])
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-
-
-_ICO_V, _ICO_F = _icosphere(START_LEVEL)
-_ICO_V = _ICO_V @ _generic_rotation().T
-#: The coarser tiling whose bound `valley_quality` reports (its bracket stays open anyway).
-_COARSE_V, _COARSE_F = _icosphere(1)
-_COARSE_V = _COARSE_V @ _generic_rotation().T
-for _a in (_ICO_V, _ICO_F, _COARSE_V, _COARSE_F):
-    _a.setflags(write=False)
-
-
-def _skew(a):
-    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-
-
-class Pair:
-    """Per-grasp constants of the radial problem (see the module docstring).
-
-    Built by `make_pair`, which returns None when the reduction does not apply (a point
-    contact, contacts that coincide, or both normals orthogonal to the contacts' line).
-    """
-
-    __slots__ = ("Yt", "Yt_flat", "Ys", "Ps", "PsT", "Pi", "E", "Et", "mu", "l1", "length", "f_max")
-
-    def __init__(self, Yt, Ys, mu, l1, length, f_max):
-        self.Yt, self.Ys, self.mu, self.l1, self.length, self.f_max = Yt, Ys, mu, l1, length, f_max
-        self.Yt_flat = np.ascontiguousarray(Yt.reshape(8, 3).T)  # u (3,) -> t-columns (8,)
-        # per finger: Ps (2, 4) the least-squares inverse of the constant columns Ys (4, 2),
-        # Pi (4, 4) the projector onto their orthogonal complement, E (4, 2) a basis of it
-        self.Ps = np.linalg.pinv(Ys)
-        self.Pi = np.eye(4)[None] - Ys @ self.Ps
-        self.E = np.stack([np.linalg.svd(Ys[i], full_matrices=True)[0][:, 2:] for i in range(2)])
-        self.PsT, self.Et = np.swapaxes(self.Ps, 1, 2).copy(), np.swapaxes(self.E, 1, 2).copy()
-
-
-def make_pair(points, normals, e_n, center, mu, f_max, l1):
-    """`Pair` for two contacts, or None where the reduction does not apply."""
-    r = points - center
-    length = max(float(np.max(np.linalg.norm(r, axis=1))), float(np.max(e_n)), 1e-300)
-    r, e = r / length, e_n / length
-    d = r[1] - r[0]
-    dd = float(d @ d)
-    if dd < 1e-12 or e.min() < 1e-9:
-        return None
-    dh = d / np.sqrt(dd)
-    c = normals @ dh
-    ng2 = float(c @ c)
-    if ng2 < 1e-12:
-        return None
-    ng = np.sqrt(ng2)
-    # torsion-split mode: torsions (c_2, -c_1) / ng, forces +-g with d x g = -(torsion moment)
-    gam = np.array([c[1], -c[0]]) / ng
-    mvec = gam[0] * normals[0] + gam[1] * normals[1]
-    g = np.cross(d, mvec) / dd
-    # particular solution per unit t along u: torsions k c_i (least norm), f2 = Mf u
-    kappa = np.cross(r[0], dh) / ng2
-    Wm = -_skew(r[0]) - np.outer(c[0] * normals[0] + c[1] * normals[1], kappa)
-    Mf = -_skew(d) @ Wm / dd
-    f_t = [np.eye(3) - Mf, Mf]  # finger forces per unit t (as matrices acting on u)
-    f_s = [-dh, dh]
-    f_g = [-g, g]
-    Yt = np.zeros((2, 4, 3))
-    Ys = np.zeros((2, 4, 2))
-    for i in range(2):
-        n = normals[i]
-        t1 = _perp(n)
-        basis = np.stack([n, t1, np.cross(n, t1)])
-        Yt[i, :3] = basis @ f_t[i]
-        Yt[i, 3] = c[i] * kappa / e[i]
-        Ys[i, :3, 0] = basis @ f_s[i]
-        Ys[i, :3, 1] = basis @ f_g[i]
-        Ys[i, 3, 1] = gam[i] / e[i]
-    return Pair(Yt, Ys, float(mu), bool(l1), length, float(f_max))
-
-
-def _perp(n):
-    a = np.eye(3)[int(np.argmin(np.abs(n)))]
-    t = a - (a @ n) * n
-    return t / np.linalg.norm(t)
-
-
-def _cross(a, b):
-    """Row-wise cross products of (..., 3) arrays (np.cross costs more at these sizes)."""
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    out[..., 0] = a1 * b2 - a2 * b1
-    out[..., 1] = a2 * b0 - a0 * b2
-    out[..., 2] = a0 * b1 - a1 * b0
-    return out
-
-
-def _trig1_roots(P, Q, S):
-    """Both phi (..., 2) with P cos + Q sin + S = 0 (NaN where none)."""
-    w = np.arccos(-S / np.hypot(P, Q))
-    base = np.arctan2(Q, P)
-    return np.stack([base + w, base - w], axis=-1)
-
-
-def radial(pr, U):
-    """Radial function of W_int along the unit rows of U (N, 3).
-
-    Returns
-    -------
-    rho : (N,) float
-        ``max{t : t u in W_int}`` in newtons (0 where only t = 0 is feasible).
-    x : (N, 3) float
-        The optimal ``(t, s, sig)`` (scaled units, f_max = 1).
-    valid : (N,) bool
-        False where a cone degenerates along u (its rays cannot be parametrised there; a
-        grasp's symmetry axis, for instance): rho is then only a lower bound.
-    """
-    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        return _radial(pr, U)
-
-
-def _radial(pr, U):
-    N, mu = len(U), pr.mu
-    Y = np.empty((N, 2, 4, 3))
-    yt = (U @ pr.Yt_flat).reshape(N, 2, 4)  # the t-columns (u-dependent)
-    Y[..., 0] = yt
-    Y[..., 1:] = pr.Ys
-    # boundary rays of each cone: y = (1, mu w), w on the circle nu0 + mu nu'.w = 0, |w| = 1,
-    # nu the normal of the image of Y in R^4; then x = M y. With the constant columns Ys:
-    # wt = Pi yt (yt's part off their span), nu = wt turned by 90 degrees in that span's
-    # complement, t = wt.y / |wt|^2 and (s, sig) = Ps (y - yt t).
-    wt = (pr.Pi @ yt[..., None])[..., 0]
-    we = (pr.Et @ wt[..., None])[..., 0]  # (N, 2, 2): coordinates in the complement
-    nu = (pr.E @ np.stack([-we[..., 1], we[..., 0]], axis=-1)[..., None])[..., 0]
-    w2 = (wt * wt).sum(-1)
-    nup = nu[..., 1:]
-    nn = np.sqrt((nup * nup).sum(-1))
-    nh = nup / nn[..., None]
-    h = -nu[..., 0] / (mu * nn)
-    rad = np.sqrt(1.0 - h * h)  # NaN where the cone is only its apex (|h| > 1)
-    b1 = _perp_rows(nh.reshape(-1, 3)).reshape(N, 2, 3)
-    b2 = _cross(nh, b1)
-    valid = (w2 > 1e-24 * (yt * yt).sum(-1)).all(axis=1)
-    # terms y_j (N, 2, 3 terms, 4): (1, mu h nh), (0, mu rad b1), (0, mu rad b2)
-    Yj = np.zeros((N, 2, 3, 4))
-    Yj[:, :, 0, 0] = 1.0
-    Yj[:, :, 0, 1:] = (mu * h)[..., None] * nh
-    Yj[:, :, 1, 1:] = (mu * rad)[..., None] * b1
-    Yj[:, :, 2, 1:] = (mu * rad)[..., None] * b2
-    xt = (Yj @ wt[..., None])[..., 0] / w2[..., None]  # (N, 2, 3)
-    Xs = (Yj - xt[..., None] * yt[:, :, None, :]) @ pr.PsT  # (N, 2, 3, 2)
-    X = np.empty((N, 2, 3, 3))  # terms (1, cos, sin) x components (t, s, sig)
-    X[..., 0] = xt
-    X[..., 1:] = Xs
-    X = X.reshape(2 * N, 3, 3)
-    a = Y[:, :, 0, :]  # (N, 2, 3): normal-force rows
-    aT = np.repeat(np.swapaxes(a, 1, 2), 2, axis=0)  # (2N, 3, 2)
-    den = X @ aT  # (2N, 3 terms, 2 fingers)
-    num = X[:, :, 0]
-    if pr.l1:
-        d = den.sum(2)
-        P = (num[:, 2] * d[:, 0] - num[:, 0] * d[:, 2])[:, None]
-        Q = (num[:, 0] * d[:, 1] - num[:, 1] * d[:, 0])[:, None]
-        S = (num[:, 2] * d[:, 1] - num[:, 1] * d[:, 2])[:, None]
-    else:
-        kink = den[:, :, 0] - den[:, :, 1]
-        A, B, C = num[:, 0, None], num[:, 1, None], num[:, 2, None]
-        D, E, F = den[:, 0], den[:, 1], den[:, 2]
-        P = np.concatenate([C * D - A * F, kink[:, 1, None]], axis=1)
-        Q = np.concatenate([A * E - B * D, kink[:, 2, None]], axis=1)
-        S = np.concatenate([C * E - B * F, kink[:, 0, None]], axis=1)
-    phi = _trig1_roots(P, Q, S).reshape(N, -1)  # cone 1's then cone 2's angles
-    k1 = phi.shape[1] // 2
-    phi = np.concatenate([phi, _two_cone_roots(mu, X[0::2], Y[:, 1])], axis=1)
-    Xn = X.reshape(N, 2, 3, 3)
-    cone = np.zeros(phi.shape[1], dtype=np.int64)  # the cone whose boundary each angle is on
-    cone[k1:2 * k1] = 1
-    Xk = Xn[:, cone]  # (N, K, 3 terms, 3)
-    rays = Xk[:, :, 0] + np.cos(phi)[..., None] * Xk[:, :, 1] + np.sin(phi)[..., None] * Xk[:, :, 2]
-    # every constraint at every candidate ray
-    yy = rays @ Y.transpose(0, 3, 1, 2).reshape(N, 3, 8)  # (N, K, 8)
-    fn = yy[:, :, 0::4]
-    zz = np.sqrt((yy * yy) @ _FRICTION_ROWS)  # (N, K, 2): |friction part| per finger
-    tolr = FEAS_TOL * (np.abs(fn) + zz)
-    feas = ((fn >= -tolr) & (zz <= mu * fn + tolr)).all(2)
-    norm = fn.sum(2) if pr.l1 else fn.max(2)
-    ratio = rays[:, :, 0] / norm
-    ratio = np.where(feas & (norm > 0.0) & np.isfinite(ratio), ratio, -np.inf)
-    k = np.argmax(ratio, axis=1)
-    idx = np.arange(N)
-    best = ratio[idx, k]
-    pos = best > 0.0
-    rho = np.where(pos, best, 0.0)
-    xbest = np.where(pos[:, None], rays[idx, k] / np.where(pos, norm[idx, k], 1.0)[:, None], 0.0)
-    return pr.f_max * rho, xbest, valid
-
-
-def _two_cone_roots(mu, X, Yo):
-    """phi (N, 4) on cone 1's boundary rays X (N, 3 terms, 3) where cone 2 (rows Yo (N, 4, 3))
-    is met: the roots of a second-degree trigonometric polynomial in phi, a quartic in
-    tan((phi - PHI0) / 2) solved in closed form and polished by Newton's method. A complex
-    root gives its real part (a candidate that the feasibility check then judges), so none
-    is lost; the fixed turn PHI0 keeps the quartic's degree unless a root lies at PHI0 + pi."""
-    V = X @ np.swapaxes(Yo, 1, 2)  # (N, 3 terms, 4): cone 2's local vector along the rays
-    p = (V * np.array([-mu * mu, 1.0, 1.0, 1.0])) @ np.swapaxes(V, 1, 2)  # |V'|^2 - mu^2 V0^2
-    c0 = p[:, 0, 0] + 0.5 * (p[:, 1, 1] + p[:, 2, 2])
-    a1, b1 = 2.0 * p[:, 0, 1], 2.0 * p[:, 0, 2]
-    a2, b2 = 0.5 * (p[:, 1, 1] - p[:, 2, 2]), p[:, 1, 2]
-    # in psi = phi - PHI0: c0 + c1 cos psi + s1 sin psi + c2 cos 2psi + s2 sin 2psi
-    co = np.empty((len(p), 5, 1))
-    co[:, 0, 0] = c0
-    co[:, 1, 0] = c1 = a1 * _C1 + b1 * _S1
-    co[:, 2, 0] = s1 = b1 * _C1 - a1 * _S1
-    co[:, 3, 0] = c2 = a2 * _C2 + b2 * _S2
-    co[:, 4, 0] = s2 = b2 * _C2 - a2 * _S2
-    coef = np.stack([c0 - c1 + c2, 2.0 * s1 - 4.0 * s2, 2.0 * c0 - 6.0 * c2, 2.0 * s1 + 4.0 * s2, c0 + c1 + c2], axis=1)
-    x = 2.0 * np.arctan(_quartic_real_parts(coef))
-    for _ in range(NEWTON_STEPS):
-        cx, sx = np.cos(x), np.sin(x)
-        c2x, s2x = cx * cx - sx * sx, 2.0 * sx * cx
-        f = co[:, 0] + co[:, 1] * cx + co[:, 2] * sx + co[:, 3] * c2x + co[:, 4] * s2x
-        df = co[:, 2] * cx - co[:, 1] * sx + 2.0 * (co[:, 4] * c2x - co[:, 3] * s2x)
-        x = x - np.clip(np.where(df != 0.0, f / df, 0.0), -0.2, 0.2)
-    return x + PHI0
-
-
-PHI0 = 1.0
-_C1, _S1, _C2, _S2 = np.cos(PHI0), np.sin(PHI0), np.cos(2 * PHI0), np.sin(2 * PHI0)
-
-
-def _quartic_real_parts(coef):
-    """Real parts (N, 4) of the roots of a4 x^4 + a3 x^3 + a2 x^2 + a1 x + a0 (rows of coef,
-    a4 first), by Ferrari's method in real arithmetic (NaN where a4 = 0).
-
-    The depressed quartic ``y^4 + p y^2 + q y + r`` factors as ``(y^2 + s y + al)
-    (y^2 - s y + be)`` with ``s = sqrt(2 m)``, ``m`` the largest root of the resolvent cubic
-    (positive unless q = 0); each quadratic gives its two real roots, or the real part of
-    its complex pair twice.
-    """
-    a4 = coef[:, 0]
-    b, c, d, e = (coef[:, k] / a4 for k in range(1, 5))
-    p = c - 0.375 * b * b
-    q = d - 0.5 * b * c + 0.125 * b**3
-    r = e - 0.25 * b * d + b * b * c / 16.0 - 3.0 * b**4 / 256.0
-    m = _cubic_largest_root(p, 0.25 * p * p - r, -0.125 * q * q)
-    m = np.maximum(m, 0.0)
-    sq = np.sqrt(2.0 * m)
-    tiny = sq <= 1e-12 * (1.0 + np.abs(p) + np.sqrt(np.abs(r)))
-    qs = np.where(tiny, 0.0, q / np.where(tiny, 1.0, sq))
-    out = np.empty((len(coef), 4))
-    for j, sign in ((0, 1.0), (2, -1.0)):
-        B = sign * sq
-        C = 0.5 * p + m - sign * 0.5 * qs
-        root = np.sqrt(np.maximum(B * B - 4.0 * C, 0.0))
-        out[:, j] = 0.5 * (-B + root)
-        out[:, j + 1] = 0.5 * (-B - root)
-    if tiny.any():  # q = 0: y^4 + p y^2 + r, z = y^2 (a complex z gives its real part, 0)
-        pt, rt = p[tiny], r[tiny]
-        disc = np.sqrt(np.maximum(pt * pt - 4.0 * rt, 0.0))
-        z1 = np.sqrt(np.maximum(0.5 * (-pt + disc), 0.0))
-        z2 = np.sqrt(np.maximum(0.5 * (-pt - disc), 0.0))
-        out[tiny] = np.stack([z1, -z1, z2, -z2], axis=1)
-    return out - 0.25 * b[:, None]
-
-
-def _cubic_largest_root(a, b, c):
-    """The largest real root of m^3 + a m^2 + b m + c (arrays)."""
-    P = b - a * a / 3.0
-    Q = 2.0 * a**3 / 27.0 - a * b / 3.0 + c
-    D = 0.25 * Q * Q + P**3 / 27.0
-    sD = np.sqrt(np.maximum(D, 0.0))
-    one = np.cbrt(-0.5 * Q + sD) + np.cbrt(-0.5 * Q - sD)
-    Pn = np.where(D > 0.0, -1.0, np.minimum(P, -1e-300))  # D <= 0 needs P < 0
-    arg = np.clip(1.5 * Q / Pn * np.sqrt(-3.0 / Pn), -1.0, 1.0)
-    three = 2.0 * np.sqrt(-Pn / 3.0) * np.cos(np.arccos(arg) / 3.0)
-    return np.where(D > 0.0, one, three) - a / 3.0
-
-
-def _perp_rows(n):
-    """Unit rows orthogonal to the unit rows of n (k, 3), branch-free (Duff et al. 2017)."""
-    x, y, z = n[:, 0], n[:, 1], n[:, 2]
-    sgn = np.where(z >= 0.0, 1.0, -1.0)
-    a = -1.0 / (sgn + z)
-    out = np.empty(n.shape)
-    out[:, 0] = 1.0 + sgn * x * x * a
-    out[:, 1] = sgn * x * y * a
-    out[:, 2] = -sgn * x
-    return out
-
-
-_EYE = np.eye(3)
-_FRICTION_ROWS = np.zeros((8, 2))
-_FRICTION_ROWS[1:4, 0] = _FRICTION_ROWS[5:8, 1] = 1.0
-
-
-def _inv3(G):
-    """Inverses of symmetric (..., 3, 3) matrices by the adjugate (NaN where singular)."""
-    a, b, c = G[..., 0, :], G[..., 1, :], G[..., 2, :]
-    adj = np.empty(G.shape)
-    adj[..., :, 0] = _cross(b, c)
-    adj[..., :, 1] = _cross(c, a)
-    adj[..., :, 2] = _cross(a, b)
-    det = (a * adj[..., :, 0]).sum(-1)
-    scale = (G * G).sum((-1, -2)) ** 1.5
-    det = np.where(np.abs(det) > 1e-13 * scale, det, np.nan)
-    return adj / det[..., None, None]
-
-
-def _triangle_distances(P, F):
-    """Distance from 0 to each triangle F (k, 3) of points P (n, 3) (the closest point of
-    the triangle: its plane's foot when inside, else the nearest edge)."""
-    A, B, C = P[F[:, 0]], P[F[:, 1]], P[F[:, 2]]
-    ab, ac = B - A, C - A
-    nrm = _cross(ab, ac)
-    ln2 = (nrm * nrm).sum(1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        # barycentric coordinates of the foot of 0 on the plane
-        bb = (_cross(ac, A) * nrm).sum(1) / ln2
-        cc = (_cross(A, ab) * nrm).sum(1) / ln2
-        out = np.abs((nrm * A).sum(1)) / np.sqrt(ln2)
-    outside = ~((bb >= 0.0) & (cc >= 0.0) & (bb + cc <= 1.0) & (ln2 > 0.0))
-    if outside.any():
-        k = int(outside.sum())
-        S = np.concatenate([A[outside], B[outside], C[outside]])
-        E = np.concatenate([B[outside], C[outside], A[outside]])
-        out[outside] = _segment_distances(S, E).reshape(3, k).min(axis=0)
-    return out
-
-
-def _segment_distances(A, B):
-    d = B - A
-    dd = (d * d).sum(1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        t = np.clip(np.where(dd > 0.0, -(A * d).sum(1) / dd, 0.0), 0.0, 1.0)
-    x = A + t[:, None] * d
-    return np.sqrt((x * x).sum(1))
-
-
-class _Mesh:
-    """A tiling of the sphere by spherical triangles, refined by edge midpoints.
-
-    ``V`` (n, 3) unit directions, ``F`` (k, 3) triangles; an edge split once keeps its
-    midpoint, so a neighbour split later reuses it (T-junctions are allowed: the children
-    of a triangle tile it whatever its neighbours do).
-    """
-
-    def __init__(self, V, F):
-        self.V, self.F = V, F
-        self._mid = {}  # edge key lo * 2^31 + hi -> midpoint vertex
-
-    def split(self, F):
-        """Children (4k, 3) of the triangles F (k, 3), the new midpoints' vertex indices
-        (3k,) (edges 01, 12, 20 in turn) and their edges' ends (3k, 2); new midpoints are
-        appended to V."""
-        a = F.T.ravel()
-        b = F[:, [1, 2, 0]].T.ravel()
-        key = (np.minimum(a, b) << 31) | np.maximum(a, b)
-        mid_of = self._mid
-        known = [mid_of.get(x, -1) for x in key.tolist()]
-        n = len(self.V)
-        fresh = {}
-        for i, x in enumerate(key.tolist()):
-            if known[i] < 0:
-                j = fresh.get(x)
-                if j is None:
-                    j = fresh[x] = n + len(fresh)
-                known[i] = j
-        mids = np.array(known, dtype=np.int64)
-        if fresh:
-            mid_of.update(fresh)
-            fk = np.fromiter(fresh.keys(), dtype=np.int64, count=len(fresh))
-            m = self.V[fk >> 31] + self.V[fk & ((1 << 31) - 1)]
-            self.V = np.concatenate([self.V, m / np.sqrt((m * m).sum(1, keepdims=True))])
-        k = len(F)
-        m01, m12, m20 = mids[:k], mids[k:2 * k], mids[2 * k:]
-        child = np.empty((4 * k, 3), dtype=np.int64)
-        child[:k, 0], child[:k, 1], child[:k, 2] = F[:, 0], m01, m20
-        child[k:2 * k, 0], child[k:2 * k, 1], child[k:2 * k, 2] = m01, F[:, 1], m12
-        child[2 * k:3 * k, 0], child[2 * k:3 * k, 1], child[2 * k:3 * k, 2] = m20, m12, F[:, 2]
-        child[3 * k:, 0], child[3 * k:, 1], child[3 * k:, 2] = m01, m12, m20
-        return child, mids, np.stack([a, b], axis=1)
 
 
 def _hexagon(u, r):
     """Directions (7, 3): u and six at angle r (rad) around it."""
-    b1 = _perp_rows(u[None])[0]
-    b2 = _cross(u, b1)
+    b1 = perp_rows(u[None])[0]
+    b2 = cross_rows(u, b1)
     U = u[None] + _HEX[:, :1] * (np.tan(r) * b1[None]) + _HEX[:, 1:] * (np.tan(r) * b2[None])
     return U / np.sqrt((U * U).sum(1, keepdims=True))
 
@@ -552,8 +110,8 @@ class _Basin:
     def fit_points(self, D, vals):
         """Fit to values (k,) at directions D (k, 3) around the centre (k >= 6)."""
         u = self.centre
-        b1 = _perp_rows(u[None])[0]
-        b2 = _cross(u, b1)
+        b1 = perp_rows(u[None])[0]
+        b2 = cross_rows(u, b1)
         w = D @ u
         xy = np.stack([(D @ b1) / w, (D @ b2) / w], axis=1)
         x, y = xy[:, 0], xy[:, 1]
@@ -565,8 +123,8 @@ class _Basin:
         """Keep the model (a bowl: trusted within ``trust`` r) and move the centre to its
         minimum."""
         u = self.centre
-        b1 = _perp_rows(u[None])[0]
-        b2 = _cross(u, b1)
+        b1 = perp_rows(u[None])[0]
+        b2 = cross_rows(u, b1)
         self.low = float(vals.min())
         tr = np.tan(r)
         H = np.array([[c[3], c[4]], [c[4], c[5]]])
@@ -633,11 +191,11 @@ def pair_quality(pr, tol, budget=None):
     """
     budget = MAX_DIRECTIONS if budget is None else budget
     tol = BRACKET_SHARE * tol
-    mesh = _Mesh(_ICO_V, _ICO_F)
+    mesh = tiling.Mesh(tiling.START_V, tiling.START_F)
     rho, X, valid = radial(pr, mesh.V)
     if not valid.all():
         return None
-    dist = _triangle_distances(rho[:, None] * mesh.V, mesh.F)
+    dist = tiling.triangle_distances(rho[:, None] * mesh.V, mesh.F)
     k = int(np.argmin(rho))
     best_u, best_rho, best_x = mesh.V[k], float(rho[k]), X[k]
     # local searches for the lowest minima ride along with the subdivision's batches: a
@@ -702,7 +260,7 @@ def pair_quality(pr, tol, budget=None):
             b.fit_hexagon(r_all[n_new + 7 * j: n_new + 7 * j + 7])
         new_tris = np.concatenate(new_tris)
         mesh.F = np.concatenate(keep + [new_tris])
-        dist = np.concatenate(keep_d + [_triangle_distances(rho[:, None] * mesh.V, new_tris)])
+        dist = np.concatenate(keep_d + [tiling.triangle_distances(rho[:, None] * mesh.V, new_tris)])
         _add_basins(basins, mesh, rho, LATE_BASIN_SPAN)
     else:
         return None
@@ -710,53 +268,6 @@ def pair_quality(pr, tol, budget=None):
     if not verify(pr, best_u, best_x):
         return None
     return best_rho, min(q_low, best_rho), best_rho, best_u
-
-
-def weight_along(pr, a):
-    """The radial function along the unit vector a (3,), N, or None where it does not verify."""
-    rho, x, valid = radial(pr, a[None])
-    if not valid[0]:
-        return None
-    if rho[0] <= 0.0:
-        return 0.0
-    return float(rho[0]) if verify(pr, a, x[0]) else None
-
-
-def verify(pr, u, x, tol=1e-7):
-    """True when x (3,) satisfies the KKT conditions of the radial problem along u (3,).
-
-    The gradient of t must be a nonnegative combination of the gradients of the active
-    constraints (convex problem: then x is the global maximum).
-    """
-    mu = pr.mu
-    Y = np.empty((2, 4, 3))
-    Y[..., 0] = pr.Yt @ u
-    Y[..., 1:] = pr.Ys
-    y = Y @ x
-    grads = []
-    scale = 1.0 + np.abs(y).max()
-    for i in range(2):
-        z = y[i, 1:]
-        nz = float(np.linalg.norm(z))
-        if nz - mu * y[i, 0] > -1e-8 * scale:  # cone active
-            if nz <= 1e-12 * scale:
-                return False  # at the apex: a subgradient set, not handled here
-            grads.append(Y[i, 1:].T @ z / nz - mu * Y[i, 0])
-    a = Y[:, 0]
-    if pr.l1:
-        grads.append(a[0] + a[1])
-    else:
-        for i in range(2):
-            if y[i, 0] > 1.0 - 1e-8:
-                grads.append(a[i])
-    if not grads:
-        return False
-    Gm = np.array(grads).T
-    lam, res = nnls(Gm, np.array([1.0, 0.0, 0.0]))
-    return bool(res <= tol)
-
-
-# ------------------------------------------------------------------ grasps with an axis
 
 
 def asymmetry(points, normals, center):
@@ -801,7 +312,7 @@ def meridian_quality(pr, axis, tol):
 
 def _meridian(pr, axis, tol):
     """The refined half-section: (th, rho, X, segment distances, b) or None."""
-    b = _perp_rows(axis[None])[0]
+    b = perp_rows(axis[None])[0]
     edge = np.pi / MERIDIAN_START
     th = np.linspace(0.5 * edge, np.pi - 0.5 * edge, MERIDIAN_START)
     rho, X, valid = radial(pr, np.cos(th)[:, None] * axis + np.sin(th)[:, None] * b)
@@ -850,7 +361,7 @@ def valley_quality(pr, pr_sym, axis, tol):
     if found is None:
         return None
     th, rho_sym, _, _, b1 = found
-    b2 = _cross(axis, b1)
+    b2 = cross_rows(axis, b1)
     inner = (rho_sym[1:-1] <= rho_sym[:-2]) & (rho_sym[1:-1] <= rho_sym[2:])
     mins = np.flatnonzero(inner) + 1
     mins = mins[rho_sym[mins] <= rho_sym.min() * (1.0 + BASIN_SPAN)][:2]
@@ -861,7 +372,7 @@ def valley_quality(pr, pr_sym, axis, tol):
                         for m in mins]).reshape(-1, 3)
     # the lower bound's tiling rides along
     n_band = len(U)
-    r_all, X_all, valid = radial(pr, np.concatenate([U, _COARSE_V]))
+    r_all, X_all, valid = radial(pr, np.concatenate([U, tiling.COARSE_V]))
     if not valid.all():
         return None
     r_band, X_band, rho0 = r_all[:n_band], X_all[:n_band], r_all[n_band:]
@@ -896,7 +407,7 @@ def valley_quality(pr, pr_sym, axis, tol):
         return 0.0, 0.0, 0.0, best_u
     if not verify(pr, best_u, best_x):
         return None
-    q_low = float(_triangle_distances(rho0[:, None] * _COARSE_V, _COARSE_F).min())
+    q_low = float(tiling.triangle_distances(rho0[:, None] * tiling.COARSE_V, tiling.COARSE_F).min())
     return best_rho, min(q_low, best_rho), best_rho, best_u
 
 

@@ -1,4 +1,5 @@
-"""Tests of softgrasp_cli.twofinger: the closed-form radial function and the certified bound.
+"""Tests of the two-finger method: radial.py (the closed-form radial function), tiling.py
+(the certified bound) and twofinger.py.
 
 Expected values come from elsewhere: the closed-form profile of two opposed pads (derived in
 test_quality.py), linear programs over sampled friction ellipsoids, numpy's polynomial roots,
@@ -10,13 +11,13 @@ import numpy as np
 import pytest
 
 import softgrasp_cli.quality as general
-from softgrasp_cli import twofinger
+from softgrasp_cli import radial, tiling, twofinger
 from test_quality import FMAX, MU, brute_generators, brute_radial, fibonacci, opposed, random_grasp
 
 
 def radial_at(p, n, e, c, U, l1=False):
-    pair = twofinger.make_pair(p, n, e, c, MU, FMAX, l1)
-    rho, x, valid = twofinger.radial(pair, np.atleast_2d(U))
+    pair = radial.make_pair(p, n, e, c, MU, FMAX, l1)
+    rho, x, valid = radial.radial(pair, np.atleast_2d(U))
     assert valid.all()
     return rho, x, pair
 
@@ -79,8 +80,8 @@ def test_radial_optimum_satisfies_kkt_and_a_scaled_point_does_not():
     p, n, e, c = random_grasp(rng, 2)
     u = fibonacci(5)[2]
     rho, x, pair = radial_at(p, n, e, c, u)
-    assert twofinger.verify(pair, u, x[0])
-    assert not twofinger.verify(pair, u, 0.5 * x[0])  # feasible but not optimal
+    assert radial.verify(pair, u, x[0])
+    assert not radial.verify(pair, u, 0.5 * x[0])  # feasible but not optimal
 
 
 def test_quartic_candidates_contain_every_real_root():
@@ -88,7 +89,7 @@ def test_quartic_candidates_contain_every_real_root():
     coef = rng.normal(size=(300, 5))
     coef[::7, 1] = 0.0  # some with structure
     coef[::11, 3] = 0.0
-    got = twofinger._quartic_real_parts(coef)
+    got = radial._quartic_real_parts(coef)
     for row, cand in zip(coef, got):
         for z in np.roots(row):
             if abs(z.imag) < 1e-9 * (1 + abs(z)):
@@ -106,7 +107,7 @@ def spherical_area(V, F):
 
 
 def test_refined_triangulation_still_tiles_the_sphere():
-    mesh = twofinger._Mesh(twofinger._ICO_V, twofinger._ICO_F)
+    mesh = tiling.Mesh(tiling.START_V, tiling.START_F)
     rng = np.random.default_rng(34)
     for _ in range(4):  # split random subsets, leaving T-junctions
         sel = rng.random(len(mesh.F)) < 0.3
@@ -123,7 +124,7 @@ def test_triangle_distances_against_sampling():
     P = rng.normal(size=(60, 3)) + np.array([0.0, 0.0, 0.5])
     F = rng.integers(0, 60, size=(40, 3))
     F = F[(F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 0] != F[:, 2])]
-    got = twofinger._triangle_distances(P, F)
+    got = tiling.triangle_distances(P, F)
     w = rng.dirichlet(np.ones(3), size=20000)
     for f, d in zip(F, got):
         pts = w @ P[f]
