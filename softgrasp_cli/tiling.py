@@ -64,21 +64,18 @@ class Mesh:
         appended to V."""
         a = F.T.ravel()
         b = F[:, [1, 2, 0]].T.ravel()
-        key = (np.minimum(a, b) << 31) | np.maximum(a, b)
-        mid_of = self._mid
-        known = [mid_of.get(x, -1) for x in key.tolist()]
-        n = len(self.V)
-        fresh = {}
-        for i, x in enumerate(key.tolist()):
-            if known[i] < 0:
-                j = fresh.get(x)
-                if j is None:
-                    j = fresh[x] = n + len(fresh)
-                known[i] = j
-        mids = np.array(known, dtype=np.int64)
+        uk, inv = np.unique((np.minimum(a, b) << 31) | np.maximum(a, b), return_inverse=True)
+        mid_of, n = self._mid, len(self.V)
+        ids, fresh = [], []
+        for x in uk.tolist():
+            j = mid_of.get(x)
+            if j is None:
+                j = mid_of[x] = n + len(fresh)
+                fresh.append(x)
+            ids.append(j)
+        mids = np.array(ids, dtype=np.int64)[inv.ravel()]
         if fresh:
-            mid_of.update(fresh)
-            fk = np.fromiter(fresh.keys(), dtype=np.int64, count=len(fresh))
+            fk = np.array(fresh, dtype=np.int64)
             m = self.V[fk >> 31] + self.V[fk & ((1 << 31) - 1)]
             self.V = np.concatenate([self.V, m / np.sqrt((m * m).sum(1, keepdims=True))])
         k = len(F)
