@@ -132,7 +132,8 @@ class _Basin:
         self.model = (u, b1, b2, c, trust * r) if bowl else None
         step = None
         if bowl:
-            step = -np.linalg.solve(H, c[1:3])
+            det = H[0, 0] * H[1, 1] - H[0, 1] ** 2
+            step = -np.array([H[1, 1] * c[1] - H[0, 1] * c[2], H[0, 0] * c[2] - H[0, 1] * c[1]]) / det
             if np.hypot(*step) > tr:
                 step = None  # the minimum lies beyond the points fitted: not trusted
             else:
@@ -152,6 +153,8 @@ class _Basin:
             return np.full(len(D), np.nan)
         u, b1, b2, c, trust = self.model
         w = D @ u
+        if w.max() <= np.cos(trust):  # none within reach (the common case far away)
+            return np.full(len(D), np.nan)
         x, y = (D @ b1) / w, (D @ b2) / w
         val = c[0] + c[1] * x + c[2] * y + 0.5 * c[3] * x * x + c[4] * x * y + 0.5 * c[5] * y * y
         return np.where(w > np.cos(trust), val, np.nan)
@@ -167,6 +170,13 @@ def _add_basins(basins, mesh, rho, span):
         C = np.array([b.centre for b in basins])
         reach = np.cos(np.maximum(BASIN_APART, 3.0 * np.array([b.radius for b in basins])))
         cand = cand[((mesh.V[cand] @ C.T) <= reach).all(axis=1)]
+    if not len(cand):
+        return
+    # local minima of the mesh: no triangle holds a lower vertex
+    vals = rho[mesh.F]
+    higher = np.zeros(len(rho), dtype=bool)
+    higher[mesh.F[vals > vals.min(axis=1, keepdims=True)]] = True
+    cand = cand[~higher[cand]]
     for j in cand[np.argsort(rho[cand], kind="stable")]:
         if len(basins) >= BASINS:
             return
@@ -174,8 +184,6 @@ def _add_basins(basins, mesh, rho, span):
         if any(v @ b.centre > np.cos(max(BASIN_APART, 3.0 * b.radius)) for b in basins):
             continue
         ring = np.unique(mesh.F[(mesh.F == j).any(axis=1)])
-        if rho[ring].min() < rho[j]:
-            continue  # not a local minimum of the mesh
         b = _Basin(v)
         b.fit_points(mesh.V[ring], rho[ring])
         basins.append(b)
@@ -230,8 +238,9 @@ def pair_quality(pr, tol, budget=None):
                 return None
             child, mids, ends = mesh.split(sel)
             guess = pred[ends].mean(axis=1) - MID_DIP * np.tile(sag, 3)
+            D = mesh.V[mids]
             for b in basins:
-                m = b.predict(mesh.V[mids])
+                m = b.predict(D)
                 guess = np.where(np.isnan(m), guess, np.maximum(m, q_pred))
             grown = np.empty(len(mesh.V))
             grown[: len(pred)] = pred

@@ -189,3 +189,12 @@ def test_near_symmetric_valley_search_finds_the_lowest_point(off):
     U = (np.cos(th)[:, None, None] * a + np.sin(th)[:, None, None] * (np.cos(ph)[None, :, None] * b1 + np.sin(ph)[None, :, None] * b2)).reshape(-1, 3)
     rho, _, _ = radial_at(p, n, e, c, U)
     assert rho.min() >= q * (1 - 1e-6)
+
+
+def test_same_input_same_digits():
+    rng = np.random.default_rng(47)
+    p, n, e, c = random_grasp(rng, 2)
+    a = twofinger.solve(p, n, e, c, MU, FMAX, False, 1e-6)
+    b = twofinger.solve(p.copy(), n.copy(), e.copy(), c.copy(), MU, FMAX, False, 1e-6)
+    assert a[:3] == b[:3] and a[4] == b[4]
+    assert np.array_equal(a[3], b[3])
