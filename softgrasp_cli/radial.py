@@ -180,6 +180,10 @@ def _radial(pr, U):
         Q = np.concatenate([A * E - B * D, kink[:, 2, None]], axis=1)
         S = np.concatenate([C * E - B * F, kink[:, 0, None]], axis=1)
     phi = _trig1_roots(P, Q, S).reshape(N, -1)  # cone 1's then cone 2's angles
+    if not pr.l1:
+        # on its own cone a finger's normal force is f_max throughout, so of that piece's two
+        # critical rays the first is the maximum of t, the second its minimum: never optimal
+        phi = phi[:, _LINF_KEEP]
     k1 = phi.shape[1] // 2
     phi = np.concatenate([phi, _two_cone_roots(mu, X[0::2], Y[:, 1])], axis=1)
     Xn = X.reshape(N, 2, 3, 3)
@@ -286,6 +290,9 @@ def _cubic_largest_root(a, b, c):
     return np.where(D > 0.0, one, three) - a / 3.0
 
 
+#: linf critical angles kept: per cone (piece 1, piece 2, kink) x (root 0, root 1), less the
+#: own piece's second root (cone 1: piece 1, cone 2: piece 2).
+_LINF_KEEP = np.array([0, 2, 3, 4, 5, 6, 7, 8, 10, 11])
 _FRICTION_ROWS = np.zeros((8, 2))
 _FRICTION_ROWS[1:4, 0] = _FRICTION_ROWS[5:8, 1] = 1.0
 
