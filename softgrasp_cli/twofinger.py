@@ -77,12 +77,17 @@ MID_DIP = 0.25
 BRACKET_SHARE = 0.9
 
 
-def _hexagon(u, r):
-    """Directions (7, 3): u and six at angle r (rad) around it."""
-    b1 = perp_rows(u[None])[0]
-    b2 = cross_rows(u, b1)
+def _hexagon(u, r, basis=None):
+    """Directions (7, 3): u and six at angle r (rad) around it (``basis`` (b1, b2) about u)."""
+    b1, b2 = _basis(u) if basis is None else basis
     U = u[None] + _HEX[:, :1] * (np.tan(r) * b1[None]) + _HEX[:, 1:] * (np.tan(r) * b2[None])
     return U / np.sqrt((U * U).sum(1, keepdims=True))
+
+
+def _basis(u):
+    """The tangent basis (b1, b2) about the unit vector u (3,) that hexagons and models use."""
+    b1 = perp_rows(u[None])[0]
+    return b1, cross_rows(u, b1)
 
 
 _HEX = np.concatenate([np.zeros((1, 2)), np.stack([np.cos(np.arange(6) * np.pi / 3), np.sin(np.arange(6) * np.pi / 3)], axis=1)])
@@ -94,10 +99,15 @@ class _Basin:
     """A local minimum under search: hexagon centre and radius, and the quadratic model of
     rho fitted to the last hexagon (in gnomonic coordinates about its centre)."""
 
-    __slots__ = ("centre", "radius", "model", "low")
+    __slots__ = ("centre", "radius", "model", "low", "basis")
 
     def __init__(self, centre):
         self.centre, self.radius, self.model, self.low = centre, STENCIL_START, None, np.inf
+        self.basis = _basis(centre)
+
+    def hexagon(self):
+        """The directions (7, 3) to evaluate next."""
+        return _hexagon(self.centre, self.radius, self.basis)
 
     def fit_hexagon(self, vals):
         """Refit to the values (7,) on the hexagon of `_hexagon(centre, radius)`."""
@@ -110,8 +120,7 @@ class _Basin:
     def fit_points(self, D, vals):
         """Fit to values (k,) at directions D (k, 3) around the centre (k >= 6)."""
         u = self.centre
-        b1 = perp_rows(u[None])[0]
-        b2 = cross_rows(u, b1)
+        b1, b2 = self.basis
         w = D @ u
         xy = np.stack([(D @ b1) / w, (D @ b2) / w], axis=1)
         x, y = xy[:, 0], xy[:, 1]
@@ -123,8 +132,7 @@ class _Basin:
         """Keep the model (a bowl: trusted within ``trust`` r) and move the centre to its
         minimum."""
         u = self.centre
-        b1 = perp_rows(u[None])[0]
-        b2 = cross_rows(u, b1)
+        b1, b2 = self.basis
         self.low = float(vals.min())
         tr = np.tan(r)
         H = np.array([[c[3], c[4]], [c[4], c[5]]])
@@ -146,6 +154,7 @@ class _Basin:
         v = u + step[0] * b1 + step[1] * b2
         self.centre = v / np.linalg.norm(v)
         self.radius = radius
+        self.basis = _basis(self.centre)
 
     def predict(self, D):
         """Model values at the unit rows of D (k, 3), NaN outside its trust angle."""
@@ -237,7 +246,7 @@ def pair_quality(pr, tol, budget=None):
             if len(mesh.V) + 3 * len(sel) > budget:
                 return None
             child, mids, ends = mesh.split(sel)
-            guess = pred[ends].mean(axis=1) - MID_DIP * np.tile(sag, 3)
+            guess = 0.5 * (pred[ends[:, 0]] + pred[ends[:, 1]]) - MID_DIP * np.tile(sag, 3)
             D = mesh.V[mids]
             for b in basins:
                 m = b.predict(D)
@@ -257,7 +266,7 @@ def pair_quality(pr, tol, budget=None):
             return None
         n_new = len(mesh.V) - n_old
         live = [b for b in basins if b.radius > STENCIL_END]
-        U = np.concatenate([mesh.V[n_old:]] + [_hexagon(b.centre, b.radius) for b in live])
+        U = np.concatenate([mesh.V[n_old:]] + [b.hexagon() for b in live])
         r_all, X_all, valid = radial(pr, U)
         if not valid.all():
             return None
