@@ -37,8 +37,12 @@ from .frames import cross_rows, perp_rows
 #: Newton steps polishing the two-cone roots after the closed form.
 NEWTON_STEPS = 1
 #: Constraint violation (relative to the finger's force scale) a candidate may have and
-#: still count as feasible: rounding.
-FEAS_TOL = 1e-10
+#: still count as feasible: rounding, amplified where a finger's cone is thin (small e_n)
+#: and two cones meet almost tangentially (a near-double root).
+FEAS_TOL = 1e-8
+#: Smallest e_n (relative to the grasp's size) handled here; nearly point contacts go to
+#: the general solver (their cones are too thin for the closed form's rounding).
+MIN_E = 1e-6
 
 
 def _skew(a):
@@ -72,7 +76,7 @@ def make_pair(points, normals, e_n, center, mu, f_max, l1):
     r, e = r / length, e_n / length
     d = r[1] - r[0]
     dd = float(d @ d)
-    if dd < 1e-12 or e.min() < 1e-9:
+    if dd < 1e-12 or e.min() < MIN_E:
         return None
     dh = d / np.sqrt(dd)
     c = normals @ dh
@@ -298,12 +302,11 @@ _FRICTION_ROWS[1:4, 0] = _FRICTION_ROWS[5:8, 1] = 1.0
 
 
 def weight_along(pr, a):
-    """The radial function along the unit vector a (3,), N, or None where it does not verify."""
+    """The radial function along the unit vector a (3,), N, or None where it is zero or does
+    not verify."""
     rho, x, valid = radial(pr, a[None])
-    if not valid[0]:
+    if not valid[0] or rho[0] <= 0.0:  # a zero is left to the general solver to confirm
         return None
-    if rho[0] <= 0.0:
-        return 0.0
     return float(rho[0]) if verify(pr, a, x[0]) else None
 
 

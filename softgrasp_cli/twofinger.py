@@ -222,8 +222,8 @@ def pair_quality(pr, tol, budget=None):
     basins = []
     _add_basins(basins, mesh, rho, BASIN_SPAN)
     for _ in range(MAX_ROUNDS):
-        if best_rho <= 0.0:
-            return 0.0, 0.0, 0.0, best_u
+        if best_rho <= 0.0:  # zero is left to the general solver to confirm
+            return None
         bad = dist < best_rho * (1.0 - tol)
         if not bad.any():
             break
@@ -320,8 +320,8 @@ def meridian_quality(pr, axis, tol):
     th, rho, X, dist, b = found
     k = int(np.argmin(rho))
     u = np.cos(th[k]) * axis + np.sin(th[k]) * b
-    if rho[k] <= 0.0:
-        return 0.0, 0.0, 0.0, u
+    if rho[k] <= 0.0:  # zero is left to the general solver to confirm
+        return None
     if not verify(pr, u, X[k]):
         return None
     q_up = float(rho[k])
@@ -421,8 +421,8 @@ def valley_quality(pr, pr_sym, axis, tol):
         jp = int(np.clip(np.argmin(f_floor), 1, 5))
         p_c = ph[jp] + step_p * _vertex3(f_floor[jp - 1: jp + 2])
         t_c = t_c + t_floor[jp]
-    if best_rho <= 0.0:
-        return 0.0, 0.0, 0.0, best_u
+    if best_rho <= 0.0:  # zero is left to the general solver to confirm
+        return None
     if not verify(pr, best_u, best_x):
         return None
     q_low = float(tiling.triangle_distances(rho0[:, None] * tiling.COARSE_V, tiling.COARSE_F).min())

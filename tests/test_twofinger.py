@@ -198,3 +198,29 @@ def test_same_input_same_digits():
     b = twofinger.solve(p.copy(), n.copy(), e.copy(), c.copy(), MU, FMAX, False, 1e-6)
     assert a[:3] == b[:3] and a[4] == b[4]
     assert np.array_equal(a[3], b[3])
+
+
+def test_thin_cones_and_tilted_pads_against_the_general_solver():
+    # nearly point contacts (e_n down to a few um) make a finger's cone thin, and tilted pads
+    # break the grasp's symmetry: the fast path must agree with the general solver (brackets
+    # overlapping to the feasibility tolerance, q within 1e-6), or leave the grasp to it
+    rng = np.random.default_rng(99)
+    for _ in range(20):
+        w = rng.uniform(0.01, 0.1)
+        a = rng.normal(size=3)
+        a /= np.linalg.norm(a)
+        mid = rng.normal(scale=0.05, size=3)
+        p = np.stack([mid - w * a, mid + w * a]) + rng.normal(scale=0.005, size=(2, 3))
+        n = np.stack([a, -a]) + rng.normal(scale=0.1, size=(2, 3))
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        e = 10 ** rng.uniform(-5.7, -1.7, size=2)
+        c = mid + rng.normal(scale=0.02, size=3)
+        found = twofinger.solve(p, n, e, c, MU, FMAX, False, 1e-6)
+        ref = general_quality(p, n, e, c)
+        if found is None:
+            continue
+        q, q_lower, q_upper, u, reason = found
+        assert q_lower <= ref.q_upper * (1 + 1e-8)
+        assert ref.q_lower <= q_upper * (1 + 1e-8)
+        if reason is None and ref.reason is None:
+            assert q == pytest.approx(ref.q, rel=1e-6)
