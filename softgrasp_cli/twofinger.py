@@ -198,6 +198,43 @@ def _add_basins(basins, mesh, rho, span):
         basins.append(b)
 
 
+def _split_short(mesh, rho, sel, dist, basins, q_pred, aim, budget):
+    """Children (k, 3) replacing the short triangles ``sel`` (distances ``dist``), new
+    midpoints appended to ``mesh.V``; None past ``budget`` directions.
+
+    Each is split, and its children again while predicted short of ``q_pred (1 - aim)``
+    (a little below the current q_upper, which still falls): a child falls short of its
+    lowest vertex by SAG_DECAY of its parent's shortfall; a new vertex is predicted by a
+    basin's model where one reaches (never below the model's minimum), else by the mean of
+    its edge's ends less MID_DIP of the parent's shortfall.
+    """
+    target = q_pred * (1.0 - aim)
+    sag = np.maximum(rho[sel].min(axis=1) - dist, 0.0)
+    pred = rho
+    out = []
+    for _level in range(MAX_DEPTH):
+        if len(mesh.V) + 3 * len(sel) > budget:
+            return None
+        child, mids, ends = mesh.split(sel)
+        guess = 0.5 * (pred[ends[:, 0]] + pred[ends[:, 1]]) - MID_DIP * np.tile(sag, 3)
+        D = mesh.V[mids]
+        for b in basins:
+            m = b.predict(D)
+            guess = np.where(np.isnan(m), guess, np.maximum(m, q_pred))
+        grown = np.empty(len(mesh.V))
+        grown[: len(pred)] = pred
+        grown[mids] = guess
+        pred = grown
+        sag = np.tile(SAG_DECAY * sag, 4)
+        short = pred[child].min(axis=1) - sag < target
+        out.append(child[~short])
+        sel, sag = child[short], sag[short]
+        if not len(sel):
+            break
+    out.append(sel)
+    return None if len(mesh.V) > budget else np.concatenate(out)
+
+
 def pair_quality(pr, tol, budget=None):
     """(q, q_lower, q_upper, u_best) of a `Pair` (N, N, N, unit (3,)), or None to defer to
     the general solver.
@@ -227,42 +264,12 @@ def pair_quality(pr, tol, budget=None):
         bad = dist < best_rho * (1.0 - tol)
         if not bad.any():
             break
-        # split the short triangles, and their children while predicted short (aiming a
-        # little lower, as q_up still falls): a child's triangle falls short of its lowest
-        # vertex by a quarter of its parent's shortfall; a new vertex is predicted by a
-        # basin's model where one reaches (never below the model's minimum), else by the
-        # mean of its edge's ends less a share of the parent's dip
-        q_pred = min([best_rho] + [b.low for b in basins])
-        target = q_pred * (1.0 - SPLIT_AIM * tol)
         F = mesh.F
-        keep = [F[~bad]]
-        keep_d = [dist[~bad]]
-        sel = F[bad]
-        sag = np.maximum(rho[sel].min(axis=1) - dist[bad], 0.0)
+        keep, keep_d = F[~bad], dist[~bad]
         n_old = len(mesh.V)
-        pred = rho
-        new_tris = []
-        for _level in range(MAX_DEPTH):
-            if len(mesh.V) + 3 * len(sel) > budget:
-                return None
-            child, mids, ends = mesh.split(sel)
-            guess = 0.5 * (pred[ends[:, 0]] + pred[ends[:, 1]]) - MID_DIP * np.tile(sag, 3)
-            D = mesh.V[mids]
-            for b in basins:
-                m = b.predict(D)
-                guess = np.where(np.isnan(m), guess, np.maximum(m, q_pred))
-            grown = np.empty(len(mesh.V))
-            grown[: len(pred)] = pred
-            grown[mids] = guess
-            pred = grown
-            sag = np.tile(SAG_DECAY * sag, 4)
-            short = pred[child].min(axis=1) - sag < target
-            new_tris.append(child[~short])
-            sel, sag = child[short], sag[short]
-            if not len(sel):
-                break
-        new_tris.append(sel)
-        if len(mesh.V) > budget:
+        new_tris = _split_short(mesh, rho, F[bad], dist[bad], basins, min([best_rho] + [b.low for b in basins]),
+                                SPLIT_AIM * tol, budget)
+        if new_tris is None:
             return None
         n_new = len(mesh.V) - n_old
         live = [b for b in basins if b.radius > STENCIL_END]
@@ -276,9 +283,8 @@ def pair_quality(pr, tol, budget=None):
             best_u, best_rho, best_x = U[k], float(r_all[k]), X_all[k]
         for j, b in enumerate(live):
             b.fit_hexagon(r_all[n_new + 7 * j: n_new + 7 * j + 7])
-        new_tris = np.concatenate(new_tris)
-        mesh.F = np.concatenate(keep + [new_tris])
-        dist = np.concatenate(keep_d + [tiling.triangle_distances(rho[:, None] * mesh.V, new_tris)])
+        mesh.F = np.concatenate([keep, new_tris])
+        dist = np.concatenate([keep_d, tiling.triangle_distances(rho[:, None] * mesh.V, new_tris)])
         _add_basins(basins, mesh, rho, LATE_BASIN_SPAN)
     else:
         return None
