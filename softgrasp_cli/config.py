@@ -18,7 +18,6 @@ from __future__ import annotations
 import difflib
 import gc
 import json
-import math
 import os
 import re
 import sys
@@ -29,7 +28,16 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 import yaml
 
-from . import tolerances
+from .fields import Invalid as _Invalid
+from .fields import describe as _describe
+from .fields import floats as _floats
+from .fields import fmt as _fmt
+from .fields import join as _join
+from .fields import number as _number
+from .fields import positive as _positive
+from .fields import readonly as _readonly
+from .fields import unit as _unit
+from .fields import vector as _vector
 from .frames import matrix_from_quaternion
 
 __all__ = [
@@ -130,16 +138,6 @@ class InputError(Exception):
             parts.append(self.field)
         parts.append(self.message)
         return ": ".join(parts)
-
-
-class _Invalid(Exception):
-    """A field-level problem; turned into an ``InputError`` by the caller that knows the
-    file and the candidate."""
-
-    def __init__(self, field: str, message: str):
-        super().__init__(field, message)
-        self.field = field
-        self.message = message
 
 
 # --------------------------------------------------------------------------------------
@@ -605,27 +603,6 @@ def read_document(path_or_dash, *, stdin=None, max_bytes: int = MAX_BYTES,
 # Field validators (raise _Invalid)
 
 
-def _join(parent: str, key) -> str:
-    if isinstance(key, int):
-        return f"{parent}[{key}]"
-    return f"{parent}.{key}" if parent else str(key)
-
-
-def _describe(value) -> str:
-    if value is None:
-        return "null"
-    if isinstance(value, bool):
-        return f"{'true' if value else 'false'} (bool)"
-    text = repr(value)
-    if len(text) > 60:
-        text = text[:57] + "..."
-    return f"{text} ({type(value).__name__})"
-
-
-def _fmt(x: float) -> str:
-    return f"{x:.6g}"
-
-
 def _unknown_key(key, allowed: Iterable[str], where: str = "") -> str:
     allowed = list(allowed)
     text = f"unknown key {key!r}"
@@ -650,32 +627,6 @@ def _mapping(value, where: str, allowed: tuple, required: tuple = ()) -> dict:
     return value
 
 
-_NONFINITE_WORDS = {"nan", ".nan", "inf", ".inf", "infinity", "-inf", "-.inf", "+inf",
-                    "+.inf", "-infinity", "+infinity"}
-
-
-def _number(value, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        if isinstance(value, str) and value.strip().lower() in _NONFINITE_WORDS:
-            raise _Invalid(where, f"must be a finite number, got {value!r}")
-        raise _Invalid(where, f"must be a number, got {_describe(value)}")
-    try:
-        x = float(value)
-    except OverflowError:
-        raise _Invalid(where, "must be a finite number, got an integer too large "
-                              "for a float") from None
-    if not math.isfinite(x):
-        raise _Invalid(where, f"must be a finite number, got {x}")
-    return x
-
-
-def _positive(value, where: str) -> float:
-    x = _number(value, where)
-    if not x > 0.0:
-        raise _Invalid(where, f"must be > 0, got {_fmt(x)}")
-    return x
-
-
 def _optional_positive(value, where: str) -> float | None:
     return None if value is None else _positive(value, where)
 
@@ -688,41 +639,6 @@ def _choice(value, where: str, choices: tuple) -> str:
             text += f"; did you mean {close[0]!r}?"
         raise _Invalid(where, text)
     return value
-
-
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a.setflags(write=False)
-    return a
-
-
-def _floats(value, where: str, n: int) -> np.ndarray:
-    if not isinstance(value, (list, tuple)):
-        raise _Invalid(where, f"expected a list of {n} numbers, got {_describe(value)}")
-    if len(value) != n:
-        raise _Invalid(where, f"expected a list of {n} numbers, got {len(value)}")
-    if all(v.__class__ is float or v.__class__ is int for v in value):  # the common case
-        try:
-            if all(map(math.isfinite, value)):
-                return np.array(value, dtype=np.float64)
-        except OverflowError:
-            pass
-    return np.array([_number(v, _join(where, i)) for i, v in enumerate(value)],
-                    dtype=np.float64)
-
-
-def _vector(value, where: str, n: int = 3) -> np.ndarray:
-    return _readonly(_floats(value, where, n))
-
-
-def _unit(value, where: str, what: str = "a unit vector", n: int = 3) -> np.ndarray:
-    v = _floats(value, where, n)
-    length = math.hypot(*v)
-    if length == 0.0:
-        raise _Invalid(where, f"must be {what}, got length 0")
-    if abs(length - 1.0) > tolerances.UNIT:
-        raise _Invalid(where, f"must be {what} (length within {tolerances.UNIT:g} of 1), "
-                              f"got length {length:.9g}")
-    return _readonly(v / length)
 
 
 def _pad(value, where: str) -> PadSpec:

@@ -11,13 +11,12 @@ the pressing direction, ``+x`` the pad's ``t1`` (``pad_axis`` in the gripper fra
 from __future__ import annotations
 
 import difflib
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from . import pads, tolerances
+from . import fields, pads, tolerances
 from .frames import matrix_from_quaternion
 from .mesh import UNITS, PreparedMesh, load_mesh
 
@@ -231,32 +230,24 @@ def _keys(spec, allowed, where):
                                f"unknown key {key!r}{hint} (valid keys: {', '.join(allowed)})")
 
 
-def _vector(value, where: str) -> np.ndarray:
+def _field(check, value, where: str, *args):
+    """A shared field check (`fields`), its complaint raised as a GripperError."""
     try:
-        v = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise GripperError(where, f"expected 3 numbers, got {value!r}") from None
-    if v.shape != (3,) or not np.all(np.isfinite(v)):
-        raise GripperError(where, f"expected 3 finite numbers, got {value!r}")
-    return v
+        return check(value, where, *args)
+    except fields.Invalid as exc:
+        raise GripperError(exc.field, exc.message) from None
+
+
+def _vector(value, where: str) -> np.ndarray:
+    return _field(fields.vector, value, where)
 
 
 def _unit(value, where: str) -> np.ndarray:
-    v = _vector(value, where)
-    length = float(np.linalg.norm(v))
-    if abs(length - 1.0) > tolerances.UNIT:
-        raise GripperError(where, f"must be a unit vector, got length {length:.9g}")
-    return v / length
+    return _field(fields.unit, value, where)
 
 
 def _positive(value, where: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise GripperError(where, f"expected a positive number, got {value!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise GripperError(where, f"expected a positive number, got {value!r}")
-    return v
+    return _field(fields.positive, value, where)
 
 
 def _rotation(quaternion, where: str) -> np.ndarray:
