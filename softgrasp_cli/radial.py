@@ -63,9 +63,10 @@ class Pair:
         self.Yt_flat = np.ascontiguousarray(Yt.reshape(8, 3).T)  # u (3,) -> t-columns (8,)
         # per finger: Ps (2, 4) the least-squares inverse of the constant columns Ys (4, 2),
         # Pi (4, 4) the projector onto their orthogonal complement, E (4, 2) a basis of it
-        self.Ps = np.linalg.pinv(Ys)
+        YsT = np.swapaxes(Ys, 1, 2)
+        self.Ps = np.linalg.solve(YsT @ Ys, YsT)
         self.Pi = np.eye(4)[None] - Ys @ self.Ps
-        self.E = np.stack([np.linalg.svd(Ys[i], full_matrices=True)[0][:, 2:] for i in range(2)])
+        self.E = np.linalg.svd(Ys, full_matrices=True)[0][:, :, 2:]
         self.PsT, self.Et = np.swapaxes(self.Ps, 1, 2).copy(), np.swapaxes(self.E, 1, 2).copy()
 
 
@@ -87,9 +88,9 @@ def make_pair(points, normals, e_n, center, mu, f_max, l1):
     # torsion-split mode: torsions (c_2, -c_1) / ng, forces +-g with d x g = -(torsion moment)
     gam = np.array([c[1], -c[0]]) / ng
     mvec = gam[0] * normals[0] + gam[1] * normals[1]
-    g = np.cross(d, mvec) / dd
+    g = cross_rows(d, mvec) / dd
     # particular solution per unit t along u: torsions k c_i (least norm), f2 = Mf u
-    kappa = np.cross(r[0], dh) / ng2
+    kappa = cross_rows(r[0], dh) / ng2
     Wm = -_skew(r[0]) - np.outer(c[0] * normals[0] + c[1] * normals[1], kappa)
     Mf = -_skew(d) @ Wm / dd
     f_t = [np.eye(3) - Mf, Mf]  # finger forces per unit t (as matrices acting on u)
@@ -97,10 +98,10 @@ def make_pair(points, normals, e_n, center, mu, f_max, l1):
     f_g = [-g, g]
     Yt = np.zeros((2, 4, 3))
     Ys = np.zeros((2, 4, 2))
+    t1s = perp_rows(normals)
+    bases = np.stack([normals, t1s, cross_rows(normals, t1s)], axis=1)  # rows n, t1, t2
     for i in range(2):
-        n = normals[i]
-        t1 = perp_rows(n[None])[0]
-        basis = np.stack([n, t1, np.cross(n, t1)])
+        basis = bases[i]
         Yt[i, :3] = basis @ f_t[i]
         Yt[i, 3] = c[i] * kappa / e[i]
         Ys[i, :3, 0] = basis @ f_s[i]
