@@ -1581,10 +1581,12 @@ def grasp_quality(points, normals, e_n, *, mu, f_max, center, gws="linf", tol=1e
         Grasp wrench set: Minkowski sum (``f_n <= f_max`` per finger) or union
         (``sum f_n <= f_max``).
     tol : float
-        Relative width aimed at for the bracket ``[q_lower, q_upper]``. ``tol >= 1`` skips
-        refining the lower bound: ``q`` alone (the same digits when the search finds the
-        global minimum, as it does unless two minima lie close in a valley), in about a
-        third of the time.
+        Relative width aimed at for the bracket ``[q_lower, q_upper]``. With three or more
+        fingers ``tol >= 1`` skips refining the lower bound: ``q`` alone (the same digits
+        when the search finds the global minimum, as it does unless two minima lie close in
+        a valley), in about a third of the time. Two fingers (`twofinger`) close their
+        bracket to at most PAIR_TOL (1e-6) whatever ``tol`` is: there the bracket is what
+        finds q.
 
     Returns
     -------
