@@ -323,6 +323,19 @@ def test_flat_disc_pad_inside_face(radius):
     np.testing.assert_allclose(p.cop, [0.0, 0.01, 0.025], atol=1e-12)
 
 
+def assert_cases_match_reference(pm, tm, cases, rng, pad, what):
+    """Each (point, normal, pad axis) case, and three more from random directions outside
+    the object, against the brute-force reference."""
+    cases = list(cases)
+    for _ in range(3):
+        n = random_unit(rng)
+        cases.append((-0.3 * n, n, random_unit(rng)))
+    for k, (pt, n, axis) in enumerate(cases):
+        p = press(pm, pt, n, pad, pad_axis=axis)
+        r = reference(tm, pt, n, pad, pad_axis=axis)
+        assert_matches_reference(p, r, what=f"{what} case {k}")
+
+
 def test_pitfall_axis_aligned_box_faces():
     """Authors' pitfall 3: edges parallel to the pad plane and faces perpendicular to it
     fell into degenerate clipping (9,900 mm^2 reported for a 40 x 40 mm pad)."""
@@ -365,14 +378,7 @@ def test_box_against_reference_edges_corners_and_tilts():
         ([0.3, 0.3, 0.3], -np.ones(3) / math.sqrt(3), None),   # a corner, obliquely
         ([0.3, 0.0, 0.3], np.array([-1, 0, -1.0]) / math.sqrt(2), [0, 1.0, 0]),   # an edge
     ]
-    for _ in range(3):
-        n = random_unit(rng)
-        cases.append((-0.3 * n, n, random_unit(rng)))
-    pad = rectangle(0.03, 0.02)
-    for k, (pt, n, axis) in enumerate(cases):
-        p = press(pm, pt, n, pad, pad_axis=axis)
-        r = reference(tm, pt, n, pad, pad_axis=axis)
-        assert_matches_reference(p, r, what=f"box case {k}")
+    assert_cases_match_reference(pm, tm, cases, rng, rectangle(0.03, 0.02), "box")
 
 
 # --------------------------------------------------------------------------
@@ -449,14 +455,7 @@ def test_cylinder_matches_reference_on_its_mesh():
     cases = [(np.array([0.1, 0, 0.01]), np.array([-1.0, 0, 0]), [0, 0, 1.0]),
              (np.array([0.1, 0, 0.045]), np.array([-1.0, 0, 0]), [0, 0, 1.0]),   # over the rim
              (np.array([0.0, 0.02, 0.3]), np.array([0, 0, -1.0]), None)]          # the cap
-    for _ in range(3):
-        n = random_unit(rng)
-        cases.append((-0.3 * n, n, random_unit(rng)))
-    pad = rectangle(0.02, 0.03)
-    for k, (pt, n, axis) in enumerate(cases):
-        p = press(pm, pt, n, pad, pad_axis=axis)
-        r = reference(tm, pt, n, pad, pad_axis=axis)
-        assert_matches_reference(p, r, what=f"cylinder case {k}")
+    assert_cases_match_reference(pm, tm, cases, rng, rectangle(0.02, 0.03), "cylinder")
 
 
 # --------------------------------------------------------------------------
