@@ -90,14 +90,18 @@ def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-def perp_rows(n: np.ndarray) -> np.ndarray:
-    """Unit rows orthogonal to the unit rows of n (k, 3), branch-free (Duff et al. 2017);
-    ``(perp, n x perp, n)`` is right-handed."""
-    x, y, z = n[:, 0], n[:, 1], n[:, 2]
+def tangent_basis(u: np.ndarray) -> np.ndarray:
+    """(K, 3, 2) orthonormal bases (b1, b2) of the planes orthogonal to the unit rows of u
+    (K, 3), branch-free (Duff et al. 2017) and right-handed: b1 x b2 = u."""
+    x, y, z = u[:, 0], u[:, 1], u[:, 2]
     sgn = np.where(z >= 0.0, 1.0, -1.0)
     a = -1.0 / (sgn + z)
-    out = np.empty(n.shape)
-    out[:, 0] = 1.0 + sgn * x * x * a
-    out[:, 1] = sgn * x * y * a
-    out[:, 2] = -sgn * x
-    return out
+    b = x * y * a
+    B = np.empty((len(u), 3, 2))
+    B[:, 0, 0] = 1.0 + sgn * x * x * a
+    B[:, 1, 0] = sgn * b
+    B[:, 2, 0] = -sgn * x
+    B[:, 0, 1] = b
+    B[:, 1, 1] = sgn + y * y * a
+    B[:, 2, 1] = -y
+    return B

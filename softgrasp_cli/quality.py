@@ -65,6 +65,7 @@ from scipy.spatial import ConvexHull, QhullError
 from scipy.special import expit
 
 from . import radial, twofinger
+from .frames import tangent_basis as _tangent_basis
 
 __all__ = ["Quality", "grasp_quality", "max_weight", "linearised_quality", "ferrari_canny"]
 
@@ -374,25 +375,6 @@ def _smooth(gr, W, eps, hess=None):
             gg = grad / gr.f_max
             H -= gg[:, :, None] * gg[:, None, :] / eps
     return val, grad, gr.f_max * H
-
-
-def _tangent_basis(u):
-    """(K, 3, 2) orthonormal bases (b1, b2) of the planes orthogonal to the unit rows of u.
-
-    The branch-free construction of Duff et al. (2017), right-handed: b1 x b2 = u.
-    """
-    x, y, z = u[:, 0], u[:, 1], u[:, 2]
-    sgn = np.where(z >= 0.0, 1.0, -1.0)
-    a = -1.0 / (sgn + z)
-    b = x * y * a
-    B = np.empty((len(u), 3, 2))
-    B[:, 0, 0] = 1.0 + sgn * x * x * a
-    B[:, 1, 0] = sgn * b
-    B[:, 2, 0] = -sgn * x
-    B[:, 0, 1] = b
-    B[:, 1, 1] = sgn + y * y * a
-    B[:, 2, 1] = -y
-    return B
 
 
 def _newton_smooth(gr, W, eps, mode, fixed=None, tol=1e-15, gtol=1e-13, max_iter=40, prune=None, free=None, free_tol=None):

@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import nnls
 
-from .frames import cross_rows, perp_rows
+from .frames import cross_rows, tangent_basis
 
 #: Newton steps polishing the two-cone roots after the closed form.
 NEWTON_STEPS = 1
@@ -98,8 +98,8 @@ def make_pair(points, normals, e_n, center, mu, f_max, l1):
     f_g = [-g, g]
     Yt = np.zeros((2, 4, 3))
     Ys = np.zeros((2, 4, 2))
-    t1s = perp_rows(normals)
-    bases = np.stack([normals, t1s, cross_rows(normals, t1s)], axis=1)  # rows n, t1, t2
+    T = tangent_basis(normals)
+    bases = np.stack([normals, T[:, :, 0], T[:, :, 1]], axis=1)  # rows n, t1, t2
     for i in range(2):
         basis = bases[i]
         Yt[i, :3] = basis @ f_t[i]
@@ -153,8 +153,8 @@ def _radial(pr, U):
     nh = nup / nn[..., None]
     h = -nu[..., 0] / (mu * nn)
     rad = np.sqrt(1.0 - h * h)  # NaN where the cone is only its apex (|h| > 1)
-    b1 = perp_rows(nh.reshape(-1, 3)).reshape(N, 2, 3)
-    b2 = cross_rows(nh, b1)
+    B = tangent_basis(nh.reshape(-1, 3)).reshape(N, 2, 3, 2)
+    b1, b2 = B[..., 0], B[..., 1]
     valid = (w2 > 1e-24 * (yt * yt).sum(-1)).all(axis=1)
     # terms y_j (N, 2, 3 terms, 4): (1, mu h nh), (0, mu rad b1), (0, mu rad b2)
     Yj = np.zeros((N, 2, 3, 4))

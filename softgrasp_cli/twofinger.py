@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import tiling
-from .frames import cross_rows, perp_rows
+from .frames import cross_rows, tangent_basis
 from .radial import make_pair, radial, verify
 
 #: Predicted shrink of a triangle's shortfall per split (a quarter for a smooth surface; a
@@ -86,8 +86,8 @@ def _hexagon(u, r, basis=None):
 
 def _basis(u):
     """The tangent basis (b1, b2) about the unit vector u (3,) that hexagons and models use."""
-    b1 = perp_rows(u[None])[0]
-    return b1, cross_rows(u, b1)
+    B = tangent_basis(u[None])[0]
+    return B[:, 0], B[:, 1]
 
 
 _HEX = np.concatenate([np.zeros((1, 2)), np.stack([np.cos(np.arange(6) * np.pi / 3), np.sin(np.arange(6) * np.pi / 3)], axis=1)])
@@ -336,7 +336,7 @@ def meridian_quality(pr, axis, tol):
 
 def _meridian(pr, axis, tol):
     """The refined half-section: (th, rho, X, segment distances, b) or None."""
-    b = perp_rows(axis[None])[0]
+    b = tangent_basis(axis[None])[0, :, 0]
     edge = np.pi / MERIDIAN_START
     th = np.linspace(0.5 * edge, np.pi - 0.5 * edge, MERIDIAN_START)
     rho, X, valid = radial(pr, np.cos(th)[:, None] * axis + np.sin(th)[:, None] * b)
