@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from softgrasp_cli import quality
+from softgrasp_cli.quality import general as quality
 from softgrasp_cli.quality import grasp_quality
 
 MU, F_MAX = 0.8, 15.0

@@ -13,14 +13,15 @@ from typing import Iterable, Iterator
 
 import numpy as np
 
-from . import pads
-from .gripper import Gripper, GripperError, gripper_from_mapping, placements
-from .config import Candidate, ContactParams, InputError, Job, PadSpec, load_job
-from .mesh import MeshError, PreparedMesh, load_mesh
+from .contact import pads
+from .contact.gripper import Gripper, GripperError, gripper_from_mapping, placements
+from .input.config import Candidate, ContactParams, InputError, Job, PadSpec, load_job
+from .contact.mesh import MeshError, PreparedMesh, load_mesh
 from .frames import pad_frame
-from .patch import press_pad
+from .contact.patch import press_pad
 from .quality import ferrari_canny, grasp_quality, linearised_quality, max_weight
-from .records import FingerRecord, GraspRecord, Patch, Status
+from .output.records import FingerRecord, GraspRecord, Status
+from .contact.patch import Patch
 
 log = logging.getLogger(__name__)
 

@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from softgrasp_cli import config
-from softgrasp_cli.config import (Candidate, InputError, apply_overrides, candidate_schema,
+from softgrasp_cli.input import config
+from softgrasp_cli.input.config import (Candidate, InputError, apply_overrides, candidate_schema,
                                   load_job)
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,7 +1,7 @@
 """Half-edge adjacency, components, winding and regions, against brute-force oracles.
 
 Every expected value comes from plain Python written here (dicts of edges, a BFS over
-sets), never from ``softgrasp_cli.graph`` itself.
+sets), never from ``softgrasp_cli.contact.adjacency`` itself.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from softgrasp_cli import graph
+from softgrasp_cli.contact import adjacency as graph
 
 
 # --------------------------------------------------------------------------

@@ -16,7 +16,7 @@ from scipy import integrate as sint
 from scipy.spatial import ConvexHull
 from shapely.geometry import Polygon
 
-from softgrasp_cli import integrate, polygon
+from softgrasp_cli.contact import integrate, polygon
 
 
 # --------------------------------------------------------------------------

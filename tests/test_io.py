@@ -10,8 +10,8 @@ import os
 import numpy as np
 import pytest
 
-from softgrasp_cli import io as sio
-from softgrasp_cli.records import FingerRecord, GraspRecord, Status
+from softgrasp_cli.output import writers as sio
+from softgrasp_cli.output.records import FingerRecord, GraspRecord, Status
 
 # Floats that a short or fixed-precision format would not bring back exactly.
 AWKWARD = (0.1 + 0.2, 1e-300, 5e-324, 1.7976931348623157e308, -0.0, 2.0 / 3.0, 123456.789e-9)

@@ -19,7 +19,7 @@ import trimesh
 from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
-from softgrasp_cli.mesh import UNITS, MeshError, PreparedMesh, load_mesh, prepare_mesh
+from softgrasp_cli.contact.mesh import UNITS, MeshError, PreparedMesh, load_mesh, prepare_mesh
 
 OBJECTS = Path(__file__).resolve().parents[1] / "meshes" / "objects"
 FORMATS = ["stl", "obj", "ply", "off", "glb"]

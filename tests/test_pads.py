@@ -13,8 +13,8 @@ from scipy.spatial.transform import Rotation
 from shapely.geometry import Polygon
 from shapely.ops import unary_union
 
-from softgrasp_cli import pads
-from softgrasp_cli.pads import PadShape, circle, pad_from_link, rectangle
+from softgrasp_cli.contact import pads
+from softgrasp_cli.contact.pads import PadShape, circle, pad_from_link, rectangle
 
 FINGERS = Path(__file__).resolve().parents[1] / "meshes" / "fingers"
 MM = 1e-3

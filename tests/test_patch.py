@@ -1,4 +1,4 @@
-"""Contact patches (``softgrasp_cli.patch.press_pad``) against independent references.
+"""Contact patches (``softgrasp_cli.contact.patch.press_pad``) against independent references.
 
 Two kinds of reference, both in ``tests/reference.py`` and sharing no code with the package:
 
@@ -34,9 +34,9 @@ import trimesh
 
 import reference as ref
 from softgrasp_cli.frames import pad_frame
-from softgrasp_cli.mesh import load_mesh, prepare_mesh
-from softgrasp_cli.pads import circle, rectangle
-from softgrasp_cli.patch import press_pad
+from softgrasp_cli.contact.mesh import load_mesh, prepare_mesh
+from softgrasp_cli.contact.pads import circle, rectangle
+from softgrasp_cli.contact.patch import press_pad
 
 H = 1e-3                         # h_max of the issue, m
 R_SPHERE = 0.05

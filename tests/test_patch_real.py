@@ -38,9 +38,9 @@ import pytest
 import trimesh
 
 import reference as ref
-from softgrasp_cli.mesh import load_mesh
-from softgrasp_cli.pads import rectangle
-from softgrasp_cli.patch import press_pad
+from softgrasp_cli.contact.mesh import load_mesh
+from softgrasp_cli.contact.pads import rectangle
+from softgrasp_cli.contact.patch import press_pad
 
 MESHES = Path(__file__).resolve().parents[1] / "meshes" / "objects"
 NAMES = ("ycb_021_bleach_cleanser", "ycb_006_mustard_bottle", "ycb_002_master_chef_can",

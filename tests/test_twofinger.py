@@ -10,8 +10,9 @@ separate method: smoothed dual search and exact KKT polish, with its own certifi
 import numpy as np
 import pytest
 
-import softgrasp_cli.quality as general
-from softgrasp_cli import radial, tiling, twofinger
+import softgrasp_cli.quality.general as general
+from softgrasp_cli.quality.twofinger import radial, tiling
+from softgrasp_cli.quality.twofinger import search as twofinger
 from test_quality import FMAX, MU, brute_generators, brute_radial, fibonacci, opposed, random_grasp
 
 

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import click
 
-from .. import io
-from ..config import InputError, load_job
+from ..output import writers as io
+from ..input.config import InputError, load_job
 from ..pipeline import Comparisons, candidate_id, prepare_scenes, score_jobs
-from ..records import Status
+from ..output.records import Status
 from . import options
 
 

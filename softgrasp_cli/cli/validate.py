@@ -6,7 +6,7 @@ import json
 
 import click
 
-from ..config import InputError, candidate_schema, load_job
+from ..input.config import InputError, candidate_schema, load_job
 from ..pipeline import MeshCache, scene_for
 from . import options
 

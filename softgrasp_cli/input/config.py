@@ -38,7 +38,8 @@ from .fields import positive as _positive
 from .fields import readonly as _readonly
 from .fields import unit as _unit
 from .fields import vector as _vector
-from .frames import matrix_from_quaternion
+from ..errors import InputError
+from ..frames import matrix_from_quaternion
 
 __all__ = [
     "InputError", "PadSpec", "ObjectSpec", "ContactParams", "ContactSpec", "Candidate",
@@ -67,10 +68,10 @@ PARALLEL_SIN = 1e-6
 ROTATION_TOL = 1e-6
 
 #: Where the packaged defaults are (its twin for users to read: configs/defaults.yaml).
-DEFAULTS_FILE = Path(__file__).resolve().parent / "data" / "defaults.yaml"
+DEFAULTS_FILE = Path(__file__).resolve().parents[1] / "data" / "defaults.yaml"
 
 #: Bundled grippers: ``configs/grippers/<name>.yaml`` at the repository root.
-BUNDLED_GRIPPERS = Path(__file__).resolve().parents[1] / "configs" / "grippers"
+BUNDLED_GRIPPERS = Path(__file__).resolve().parents[2] / "configs" / "grippers"
 
 UNITS = ("m", "cm", "mm")
 PRESS_MODES = ("depth", "force")
@@ -90,54 +91,6 @@ GRIPPER_FILE_REQUIRED = ("version", "name", "fingers")
 DEFAULTS_KEYS = ("contact", "gravity")
 
 _STDIN_NAME = "<stdin>"
-
-
-# --------------------------------------------------------------------------------------
-# Errors
-
-
-class InputError(Exception):
-    """A problem with an input file, naming where it is.
-
-    Parameters
-    ----------
-    file : str or None
-        The file as the user named it (``<stdin>`` for standard input).
-    candidate : str, int or None
-        The candidate's id, or its 0-based index when it has no usable id; None for a
-        problem with the whole file.
-    field : str or None
-        Dotted path of the field, e.g. ``candidates[3].contacts[1].normal``.
-    message : str
-        What is wrong, with the expected and the actual value.
-    line, column : int or None
-        1-based position in the file, for parse errors.
-    """
-
-    def __init__(self, file, candidate, field, message, line=None, column=None):
-        super().__init__(file, candidate, field, message, line, column)
-        self.file = None if file is None else str(file)
-        self.candidate = candidate
-        self.field = field
-        self.message = message
-        self.line = line
-        self.column = column
-
-    def __str__(self) -> str:
-        parts = []
-        if self.file is not None:
-            parts.append(self.file)
-        if self.line is not None:
-            parts.append(f"line {self.line}" + ("" if self.column is None
-                                                else f", column {self.column}"))
-        if isinstance(self.candidate, int):
-            parts.append(f"candidate #{self.candidate}")
-        elif self.candidate is not None:
-            parts.append(f"candidate {self.candidate}")
-        if self.field:
-            parts.append(self.field)
-        parts.append(self.message)
-        return ": ".join(parts)
 
 
 # --------------------------------------------------------------------------------------

@@ -64,8 +64,9 @@ from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, QhullError
 from scipy.special import expit
 
-from . import radial, twofinger
-from .frames import tangent_basis as _tangent_basis
+from . import twofinger
+from .twofinger import radial
+from ..frames import tangent_basis as _tangent_basis
 
 __all__ = ["Quality", "grasp_quality", "max_weight", "linearised_quality", "ferrari_canny"]
 

@@ -14,11 +14,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from . import graph, integrate, occlusion, polygon, tolerances
-from .frames import pad_frame
+from .. import tolerances
+from . import adjacency as graph, integrate, occlusion, polygon
+from ..frames import pad_frame
 from .mesh import PreparedMesh
 from .pads import PadShape
-from .records import Patch
 
 #: A triangle cut by more pad edges than this is handled the other way round: the pad
 #: piece is clipped by the triangle's three edges (a big face under a round pad).
@@ -30,6 +30,45 @@ FIRST_SLAB = 0.1
 
 #: Slack (m) on FCL query boxes; exact clipping follows, so extra faces are harmless.
 QUERY_SLACK = 1e-7
+
+
+@dataclass(frozen=True, slots=True)
+class Patch:
+    """The contact patch of one soft pad pressed into the object.
+
+    Attributes
+    ----------
+    contact_area : float
+        Area in the pad plane where ``u > 0`` inside the pad, m^2.
+    volume : float
+        ``integral(u dA)`` over the patch, m^3; the normal force is ``k * volume``.
+    cop : (3,) float
+        Centre of pressure on the object surface, object frame, m.
+    e_n : float
+        Torsional-friction parameter of eq. 6, m.
+    depth : float
+        Press depth used beyond first touch, m.
+    touch : float
+        First-touch plane offset ``s`` (the pad plane is ``n . x = s``), m.
+    n_faces : int
+        Object faces that contributed to the patch.
+    n_regions : int
+        Separate connected regions pressed by the pad.
+    """
+
+    contact_area: float
+    volume: float
+    cop: np.ndarray
+    e_n: float
+    depth: float
+    touch: float
+    n_faces: int
+    n_regions: int
+
+    @property
+    def in_contact(self) -> bool:
+        return self.contact_area > 0.0
+
 
 
 @dataclass(frozen=True, slots=True)

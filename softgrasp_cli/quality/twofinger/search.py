@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import tiling
-from .frames import cross_rows, tangent_basis
+from ...frames import cross_rows, tangent_basis
 from .radial import make_pair, radial, verify
 
 #: Predicted shrink of a triangle's shortfall per split (a quarter for a smooth surface; a

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .frames import cross_rows
+from ...frames import cross_rows
 
 
 def triangle_distances(P, F):

@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import nnls
 
-from .frames import cross_rows, tangent_basis
+from ...frames import cross_rows, tangent_basis
 
 #: Newton steps polishing the two-cone roots after the closed form.
 NEWTON_STEPS = 1

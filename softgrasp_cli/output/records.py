@@ -9,7 +9,6 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass, field
 
-import numpy as np
 
 
 class Status(str, enum.Enum):
@@ -19,44 +18,6 @@ class Status(str, enum.Enum):
     NO_CONTACT = "no_contact"
     COLLISION = "collision"
     ERROR = "error"
-
-
-@dataclass(frozen=True, slots=True)
-class Patch:
-    """The contact patch of one soft pad pressed into the object.
-
-    Attributes
-    ----------
-    contact_area : float
-        Area in the pad plane where ``u > 0`` inside the pad, m^2.
-    volume : float
-        ``integral(u dA)`` over the patch, m^3; the normal force is ``k * volume``.
-    cop : (3,) float
-        Centre of pressure on the object surface, object frame, m.
-    e_n : float
-        Torsional-friction parameter of eq. 6, m.
-    depth : float
-        Press depth used beyond first touch, m.
-    touch : float
-        First-touch plane offset ``s`` (the pad plane is ``n . x = s``), m.
-    n_faces : int
-        Object faces that contributed to the patch.
-    n_regions : int
-        Separate connected regions pressed by the pad.
-    """
-
-    contact_area: float
-    volume: float
-    cop: np.ndarray
-    e_n: float
-    depth: float
-    touch: float
-    n_faces: int
-    n_regions: int
-
-    @property
-    def in_contact(self) -> bool:
-        return self.contact_area > 0.0
 
 
 @dataclass(frozen=True, slots=True)

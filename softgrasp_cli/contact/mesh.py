@@ -13,20 +13,12 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from . import graph
+from . import adjacency as graph
+from ..errors import MeshError
 from .collision import MeshBVH
 
 #: Scale of each accepted ``units`` value to metres.
 UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
-
-
-class MeshError(ValueError):
-    """A mesh that cannot be used, with the file it came from."""
-
-    def __init__(self, source, why: str):
-        self.source = str(source)
-        self.why = why
-        super().__init__(f"{source}: {why}")
 
 
 @dataclass(frozen=True, slots=True, eq=False)

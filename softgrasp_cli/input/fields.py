@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from . import tolerances
+from .. import tolerances
 
 
 class Invalid(Exception):

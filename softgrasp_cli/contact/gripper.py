@@ -16,22 +16,16 @@ from pathlib import Path
 
 import numpy as np
 
-from . import fields, pads, tolerances
-from .frames import matrix_from_quaternion
+from .. import tolerances
+from ..input import fields
+from . import pads
+from ..errors import GripperError
+from ..frames import matrix_from_quaternion
 from .mesh import UNITS, PreparedMesh, load_mesh
 
 FINGER_KEYS = ("name", "mesh", "pad", "closing", "pad_axis", "offset")
 PALM_KEYS = ("mesh", "position", "quaternion")
 GRIPPER_KEYS = ("version", "name", "description", "units", "max_width", "palm", "fingers")
-
-
-class GripperError(ValueError):
-    """A gripper definition that cannot be used, naming the field."""
-
-    def __init__(self, field: str, message: str):
-        self.field = field
-        self.message = message
-        super().__init__(f"{field}: {message}")
 
 
 @dataclass(frozen=True, slots=True, eq=False)

@@ -27,7 +27,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from . import tolerances
+from .. import tolerances
 
 __all__ = [
     "PadShape",

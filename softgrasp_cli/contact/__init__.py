@@ -1,0 +1,1 @@
+"""Contact geometry: mesh, adjacency, collision, pads, placement, patch."""

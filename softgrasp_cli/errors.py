@@ -1,0 +1,78 @@
+"""The one error hierarchy of softgrasp; the CLI maps each kind to an exit code (``cli.main``).
+
+A candidate that fails is a record with ``status: error``, not an exception; these are
+raised for whole inputs and outputs (a file, a mesh, a gripper, an output path) and by the
+library's public functions.
+"""
+
+from __future__ import annotations
+
+
+class SoftgraspError(Exception):
+    """Base of every error softgrasp raises on purpose."""
+
+
+class InputError(SoftgraspError):
+    """A problem with an input file, naming where it is.
+
+    Parameters
+    ----------
+    file : str or None
+        The file as the user named it (``<stdin>`` for standard input).
+    candidate : str, int or None
+        The candidate's id, or its 0-based index when it has no usable id; None for a
+        problem with the whole file.
+    field : str or None
+        Dotted path of the field, e.g. ``candidates[3].contacts[1].normal``.
+    message : str
+        What is wrong, with the expected and the actual value.
+    line, column : int or None
+        1-based position in the file, for parse errors.
+    """
+
+    def __init__(self, file, candidate, field, message, line=None, column=None):
+        super().__init__(file, candidate, field, message, line, column)
+        self.file = None if file is None else str(file)
+        self.candidate = candidate
+        self.field = field
+        self.message = message
+        self.line = line
+        self.column = column
+
+    def __str__(self) -> str:
+        parts = []
+        if self.file is not None:
+            parts.append(self.file)
+        if self.line is not None:
+            parts.append(f"line {self.line}" + ("" if self.column is None
+                                                else f", column {self.column}"))
+        if isinstance(self.candidate, int):
+            parts.append(f"candidate #{self.candidate}")
+        elif self.candidate is not None:
+            parts.append(f"candidate {self.candidate}")
+        if self.field:
+            parts.append(self.field)
+        parts.append(self.message)
+        return ": ".join(parts)
+
+
+class MeshError(SoftgraspError, ValueError):
+    """A mesh that cannot be used, with the file it came from."""
+
+    def __init__(self, source, why: str):
+        self.source = str(source)
+        self.why = why
+        super().__init__(f"{source}: {why}")
+
+
+class GripperError(SoftgraspError, ValueError):
+    """A gripper definition that cannot be used, naming the field."""
+
+    def __init__(self, field: str, message: str):
+        self.field = field
+        self.message = message
+        super().__init__(f"{field}: {message}")
+
+
+class OutputError(SoftgraspError):
+    """An output that cannot be written (a missing or read-only folder, a locked file)."""

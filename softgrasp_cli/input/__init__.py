@@ -1,0 +1,1 @@
+"""Input: candidate and gripper files, read and validated."""

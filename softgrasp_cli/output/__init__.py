@@ -1,0 +1,1 @@
+"""Output: records and their writers (CSV, JSON, JSON Lines)."""

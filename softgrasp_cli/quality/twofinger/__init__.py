@@ -1,0 +1,6 @@
+"""Q of two-finger grasps: the radial function of ``W_int`` in closed form (``radial``)
+over a certified tiling of the sphere of directions (``tiling``), searched by ``search``."""
+
+from .search import solve
+
+__all__ = ["solve"]
