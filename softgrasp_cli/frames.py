@@ -49,12 +49,11 @@ def pad_frame(normal, pad_axis=None) -> np.ndarray:
     """
     n = check_unit(normal, "normal")
     if pad_axis is None:
-        axis = np.zeros(3)
-        axis[int(np.argmin(np.abs(n)))] = 1.0
-    else:
-        axis = np.asarray(pad_axis, dtype=np.float64)
-        if axis.shape != (3,) or not np.all(np.isfinite(axis)):
-            raise ValueError(f"expected finite pad_axis with shape (3,), got {axis!r}")
+        t1 = default_t1(n[None])[0]
+        return np.stack([n, t1, np.cross(n, t1)])
+    axis = np.asarray(pad_axis, dtype=np.float64)
+    if axis.shape != (3,) or not np.all(np.isfinite(axis)):
+        raise ValueError(f"expected finite pad_axis with shape (3,), got {axis!r}")
     t1 = axis - np.dot(axis, n) * n
     length = float(np.linalg.norm(t1))
     if length < 1e-6 * max(float(np.linalg.norm(axis)), 1e-300):
@@ -105,3 +104,23 @@ def tangent_basis(u: np.ndarray) -> np.ndarray:
     B[:, 1, 1] = sgn + y * y * a
     B[:, 2, 1] = -y
     return B
+
+
+def default_t1(normals) -> np.ndarray:
+    """The default ``t1`` rule (docs/CONVENTIONS.md), row-wise: the world axis least aligned
+    with each unit normal (lowest index on ties: x before y before z), made orthogonal to it.
+
+    Parameters
+    ----------
+    normals : (m, 3) float
+        Unit rows.
+
+    Returns
+    -------
+    t1 : (m, 3) float
+        Unit rows orthogonal to ``normals``.
+    """
+    normals = np.asarray(normals, dtype=np.float64)
+    axis = np.eye(3)[np.argmin(np.abs(normals), axis=1)]
+    t1 = axis - (axis * normals).sum(1, keepdims=True) * normals
+    return t1 / np.linalg.norm(t1, axis=1, keepdims=True)
