@@ -1,7 +1,7 @@
 """Slow, simple, independent references for the contact-patch tests.
 
 Nothing here uses FCL, the half-edge walk or any code of ``softgrasp_cli``: it is
-the definition of DESIGN.md "Conventions" written out as plainly as possible, so
+the definition of docs/CONVENTIONS.md ("A pad") written out as plainly as possible, so
 that the fast path can be held to it.
 
 * :func:`reference_patch` -- brute force over *every* triangle of a mesh (a plain
@@ -484,7 +484,7 @@ def _count_regions(st: _Setup, faces_used):
 
 def reference_patch(vertices, faces, point, normal, t1, pad_polygon, depth, touch=None,
                     *, occlusion=True, check_overlap=False):
-    """Brute-force contact patch (DESIGN.md definitions).
+    """Brute-force contact patch (the definitions of docs/CONVENTIONS.md).
 
     ``t1`` is the pad's first axis (made orthogonal to ``normal``), ``pad_polygon`` the
     pad's flat area in (t1, t2) about the pad centre (a (k,2) CCW convex polygon, a list

@@ -224,6 +224,8 @@ def test_clip_and_signed_areas_ignore_nan_in_unused_slots():
     out, new = polygon.clip_many(polys, counts, planes)
     assert new.tolist() == [4, 4]
     assert polygon.signed_areas(out, new).tolist() == [0.25, 0.25]
+    # without counts every slot is a vertex; clockwise rows are negative
+    assert polygon.signed_areas(np.stack([square, square[::-1]])).tolist() == [1.0, -1.0]
     assert np.all(np.isfinite(out[0, :4])) and np.all(np.isfinite(out[1, :4]))
 
 
@@ -247,7 +249,7 @@ def test_clip_collinear_vertices_on_the_line_stay_within_capacity():
 
 
 # --------------------------------------------------------------------------
-# clip_many / triangle_halfplanes
+# clip_many / halfplanes
 # --------------------------------------------------------------------------
 
 
@@ -276,11 +278,14 @@ def test_clip_many_random_triangles_by_convex_polygons_matches_shapely(seed):
             np.testing.assert_allclose(m[i, 1:3] / m[i, 0], np.asarray(expected.centroid.coords)[0], atol=1e-12)
 
 
-def test_triangle_halfplanes_keep_the_triangle():
+@pytest.mark.parametrize("unit", [False, True])
+def test_halfplanes_of_triangles_keep_the_triangle(unit):
     rng = np.random.default_rng(7)
     tris = np.stack([random_ccw_triangle(rng) for _ in range(50)])
-    planes = polygon.triangle_halfplanes(tris)
+    planes = polygon.halfplanes(tris, unit=unit)
     assert planes.shape == (50, 3, 3)
+    if unit:
+        np.testing.assert_allclose(np.hypot(planes[..., 0], planes[..., 1]), 1.0, rtol=0, atol=1e-15)
     # every vertex on its two edges' lines and strictly inside the third
     lhs = np.einsum("nvk,npk->nvp", tris, planes[..., :2]) - planes[:, None, :, 2]
     scale = np.abs(planes[..., 2]).max()

@@ -13,10 +13,12 @@ from scipy.spatial.transform import Rotation
 from shapely.geometry import Polygon
 from shapely.ops import unary_union
 
+import softgrasp_cli
 from softgrasp_cli.contact import pads
 from softgrasp_cli.contact.pads import PadShape, circle, pad_from_link, rectangle
+from softgrasp_cli.frames import pad_frame
 
-FINGERS = Path(__file__).resolve().parents[1] / "meshes" / "fingers"
+FINGERS = Path(softgrasp_cli.__file__).parent / "data" / "fingers"   # the bundled finger meshes
 MM = 1e-3
 
 
@@ -114,14 +116,14 @@ def test_circle_default_segments():
 @pytest.mark.parametrize("args", [(0.0, 0.01), (-0.01, 0.01), (float("nan"), 0.01),
                                   (0.01, float("inf")), (True, 0.01), ("a", 0.01)])
 def test_rectangle_rejects_bad_sizes(args):
-    with pytest.raises(ValueError, match="expected size"):
+    with pytest.raises(ValueError, match=r"Expected size[12] \(m\) > 0"):  # names the unit
         rectangle(*args)
 
 
 @pytest.mark.parametrize("radius, segments", [(0.0, 128), (-1.0, 128), (float("nan"), 128),
                                               (0.01, 2), (0.01, 12.5), (0.01, True)])
 def test_circle_rejects_bad_input(radius, segments):
-    with pytest.raises(ValueError, match="expected"):
+    with pytest.raises(ValueError, match=r"(?i)expected (radius \(m\)|segments)"):
         circle(radius, segments)
 
 
@@ -396,6 +398,22 @@ def test_pad_from_link_rejects_bad_arguments(kwargs, message):
     args.update(kwargs)
     with pytest.raises(ValueError, match=message):
         pad_from_link(**args)
+
+
+@pytest.mark.parametrize("sine, accepted", [(1e-5, True), (1e-7, False)])
+def test_t1_nearly_parallel_to_the_normal_follows_the_pad_axis_rule(sine, accepted):
+    # one rule (tolerances.PARALLEL) for a link's t1 and an input file's pad_axis
+    box = trimesh.creation.box(extents=[0.01, 0.02, 0.01])
+    t1 = [sine, 0.0, 1.0]
+    if not accepted:
+        with pytest.raises(ValueError, match="parallel"):
+            pad_from_link(box.vertices, box.faces, [0, 0, 1.0], t1)
+        with pytest.raises(ValueError, match="parallel"):
+            pad_frame([0, 0, 1.0], t1)
+        return
+    pad, _ = pad_from_link(box.vertices, box.faces, [0, 0, 1.0], t1)
+    np.testing.assert_allclose(pad.bounds, [[-0.005, -0.01], [0.005, 0.01]], atol=1e-15)
+    np.testing.assert_allclose(pad_frame([0, 0, 1.0], t1)[1], [1.0, 0.0, 0.0], atol=1e-15)
 
 
 def test_pad_from_link_rejects_bad_meshes():

@@ -3,7 +3,8 @@
 Two kinds of reference, both in ``tests/reference.py`` and sharing no code with the package:
 
 * the exact surfaces (sphere cap, cylinder strip, flat face, tilted pad, two caps, force-mode
-  depths): closed forms or ``scipy.integrate`` quadrature of the DESIGN.md integrals;
+  depths): closed forms or ``scipy.integrate`` quadrature of the integrals of the patch
+  (docs/CONVENTIONS.md, "A pad");
 * the brute-force patch of a given mesh: every triangle clipped and integrated exactly
   (area, volume, cop) plus ``int rho u dA`` by polar quadrature -- what the fast path must
   reproduce on that mesh: area, volume (force), cop to 1e-9 relative, e_n to 1e-5.
@@ -201,7 +202,7 @@ class TestReferenceSelfCheck:
 
 
 def test_pad_frame_follows_conventions():
-    """The tests build t1 themselves (CONVENTIONS.md); the package must agree."""
+    """The tests build t1 themselves (docs/CONVENTIONS.md); the package must agree."""
     rng = np.random.default_rng(3)
     cases = [([0, 0, -1.0], None), ([1.0, 0, 0], None), ([0, 1.0, 0], None)]
     cases += [(random_unit(rng), None) for _ in range(3)]

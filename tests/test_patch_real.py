@@ -15,10 +15,11 @@ Scan defects met while writing these tests, measured with the reference:
 
 * ``ycb_002_master_chef_can`` (genus 94): its lid is a crumpled sheet with folds, so under a
   pad pressing down on it facing surface lies under nearer facing surface (or under a fold
-  facing away) within the 1 mm press.  Only surface reached first counts (DESIGN.md): at the
-  lid point of ``test_scan_defect_folded_lid_reached_first`` the reference hides 2.5e-5 m^2
-  (4 % of the pad) that a count of every facing face would include; a z-buffer (ray per
-  20 um cell) agrees with the reference to 1e-6.
+  facing away) within the 1 mm press.  Only surface reached first counts
+  (docs/CONVENTIONS.md, "A pad"): at the lid point of
+  ``test_scan_defect_folded_lid_reached_first`` the reference hides 2.5e-5 m^2 (4 % of the
+  pad) that a count of every facing face would include; a z-buffer (ray per 20 um cell)
+  agrees with the reference to 1e-6.
 * ``ycb_006_mustard_bottle`` and the can: where a pad overhangs a rounded edge, the first
   touch sits on a steep flank at the pad's boundary and the patch is tiny; one 0.2 mm step
   later the touch plane has moved 0.3 mm and a second, large region enters: the cop moved

@@ -1,6 +1,7 @@
-"""Face adjacency of triangle meshes, in (m, 3) int face form.
+"""Face adjacency of triangle meshes, in trimesh's (m, 3) int face form.
 
-The adjacency is built from half-edges: every face contributes its three directed edges
+Faces are vertex-index triples, counter-clockwise seen from outside once wound consistently
+(docs/CONVENTIONS.md, "Signs"). The adjacency is built from half-edges: every face contributes its three directed edges
 ``(v0, v1), (v1, v2), (v2, v0)``; half-edges on the same undirected edge are twins. Open
 borders (one half-edge) simply have no neighbour; non-manifold edges (three or more
 half-edges) connect every pair of their faces, so a walk can still cross them. The result is

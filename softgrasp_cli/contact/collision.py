@@ -1,8 +1,10 @@
 """FCL queries against a triangle mesh's bounding-volume hierarchy.
 
-The only module that imports ``fcl``. Boxes are given as a centre (3,), a rotation (3, 3)
-whose columns are the box axes in the mesh frame, and half extents (3,); results are face
-indices of the mesh, (k,) int, sorted and unique.
+The only module that imports ``fcl``. A mesh is given as (n, 3) float vertices and (m, 3)
+int faces (trimesh's form), in the object frame, metres (docs/CONVENTIONS.md, "Frames").
+Boxes are given as a centre (3,), a rotation (3, 3) whose columns are the box axes in the
+mesh frame, and half extents (3,); results are face indices of the mesh, (k,) int, sorted
+and unique.
 """
 
 from __future__ import annotations

@@ -1,5 +1,8 @@
 """Exact integrals over batches of polygons in the pad plane, (N, C, 2) padded form.
 
+The batches are those of ``polygon``: counter-clockwise rows in the pad axes ``(t1, t2)``,
+metres (docs/CONVENTIONS.md, "A pad").
+
 Everything is closed form: polynomial moments by Green's theorem, and the radial moments
 ``integral(r dA)``, ``integral(r x dA)``, ``integral(r y dA)`` (``r`` the distance from an
 origin) by summing signed triangles ``(origin, P_k, P_k+1)`` integrated in polar
@@ -11,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .polygon import _edges
+from .polygon import edges
 
 
 def moments(polygons, counts) -> np.ndarray:
@@ -28,7 +31,7 @@ def moments(polygons, counts) -> np.ndarray:
     moments : (N, 6) float
         ``[A, Sx, Sy, Sxx, Sxy, Syy]`` = integrals of ``1, x, y, x^2, xy, y^2``.
     """
-    x0, y0, x1, y1, live = _edges(polygons, counts)
+    x0, y0, x1, y1, live = edges(polygons, counts)
     cr = np.where(live, x0 * y1 - x1 * y0, 0.0)
     return np.stack(
         [
@@ -57,7 +60,7 @@ def radial_moments(polygons, counts, origin) -> np.ndarray:
     -------
     radial : (N, 3) float
     """
-    x0, y0, x1, y1, live = _edges(polygons - np.asarray(origin, dtype=np.float64), counts)
+    x0, y0, x1, y1, live = edges(polygons - np.asarray(origin, dtype=np.float64), counts)
     ex, ey = x1 - x0, y1 - y0
     length = np.hypot(ex, ey)
     live = live & (length > 0.0)

@@ -1,8 +1,10 @@
 """Mesh preparation: everything that depends only on a mesh, built once per mesh.
 
-A ``PreparedMesh`` holds float64 (n, 3) vertices and int64 (m, 3) faces in metres with
-consistent, outward winding, their face normals and areas, the half-edge face adjacency,
-the FCL BVH and the mass properties. Its arrays are read-only.
+A ``PreparedMesh`` holds float64 (n, 3) vertices and int64 (m, 3) faces (trimesh's form) in
+metres, in the object frame, wound counter-clockwise seen from outside so that face normals
+point out of the object (docs/CONVENTIONS.md, "Units" and "Signs"); with them their face
+normals and areas, the half-edge face adjacency (``adjacency``), the FCL BVH
+(``collision``) and the mass properties. Its arrays are read-only.
 """
 
 from __future__ import annotations
@@ -13,7 +15,8 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from . import adjacency as graph
+from .. import checks
+from . import adjacency
 from ..errors import MeshError
 from .collision import MeshBVH
 
@@ -38,7 +41,7 @@ class PreparedMesh:
     face_areas : (m,) float
         m^2.
     adjacency : tuple of (m + 1,) int and (k,) int
-        CSR face neighbours (``graph.face_adjacency_csr``).
+        CSR face neighbours (``adjacency.face_adjacency_csr``).
     bvh : MeshBVH
     watertight : bool
     volume : float
@@ -121,7 +124,8 @@ def prepare_mesh(mesh: trimesh.Trimesh, name: str = "<memory>") -> PreparedMesh:
 
     tm = trimesh.Trimesh(vertices, faces, process=False)
     tm.merge_vertices(merge_tex=True, merge_norm=True)
-    vertices, faces = np.asarray(tm.vertices, dtype=np.float64), np.asarray(tm.faces, dtype=np.int64)
+    # owned copies (trimesh may share the caller's arrays): the record freezes them
+    vertices, faces = np.array(tm.vertices, dtype=np.float64), np.array(tm.faces, dtype=np.int64)
     faces = faces[_doubled_areas(vertices, faces) > 0.0]
     if len(faces) == 0:
         raise MeshError(name, "mesh has no face of non-zero area")
@@ -131,10 +135,10 @@ def prepare_mesh(mesh: trimesh.Trimesh, name: str = "<memory>") -> PreparedMesh:
         remap = np.cumsum(used) - 1
         vertices, faces = vertices[used], remap[faces]
 
-    half = graph.half_edges(faces)
-    adjacency = graph.face_adjacency_csr(half, len(faces))
-    labels = graph.components(*adjacency)
-    faces = graph.consistent_winding(faces, half)
+    half = adjacency.half_edges(faces)
+    neighbours = adjacency.face_adjacency_csr(half, len(faces))
+    labels = adjacency.components(*neighbours)
+    faces = adjacency.consistent_winding(faces, half)
     bvh = MeshBVH(vertices, faces)
     flip = _inward(vertices, faces, labels, bvh)
     if flip.any():
@@ -146,7 +150,7 @@ def prepare_mesh(mesh: trimesh.Trimesh, name: str = "<memory>") -> PreparedMesh:
     areas = doubled / 2.0
 
     warnings = []
-    watertight = bool(half.n_border == 0 and len(half.extra) == 0 and graph.half_edges(faces).consistent.all())
+    watertight = bool(half.n_border == 0 and len(half.extra) == 0 and adjacency.half_edges(faces).consistent.all())
     volume = float(signed.sum() / 6.0)
     if watertight and volume > 0.0:
         tri = vertices[faces]
@@ -158,16 +162,16 @@ def prepare_mesh(mesh: trimesh.Trimesh, name: str = "<memory>") -> PreparedMesh:
     lo, hi = vertices.min(axis=0), vertices.max(axis=0)
     return PreparedMesh(
         name=name,
-        vertices=_frozen(vertices),
-        faces=_frozen(faces),
-        face_normals=_frozen(normals),
-        face_areas=_frozen(areas),
-        adjacency=(_frozen(adjacency[0]), _frozen(adjacency[1])),
+        vertices=checks.readonly(vertices),
+        faces=checks.readonly(faces),
+        face_normals=checks.readonly(normals),
+        face_areas=checks.readonly(areas),
+        adjacency=(checks.readonly(neighbours[0]), checks.readonly(neighbours[1])),
         bvh=bvh,
         watertight=watertight,
         volume=volume,
-        center_of_mass=_frozen(com),
-        center=_frozen((lo + hi) / 2.0),
+        center_of_mass=checks.readonly(com),
+        center=checks.readonly((lo + hi) / 2.0),
         radius=float(np.linalg.norm(hi - lo) / 2.0),
         warnings=tuple(warnings),
     )
@@ -207,8 +211,3 @@ def _crosses(vertices, faces):
     cross = np.cross(b - a, c - a)
     return cross, np.einsum("ij,ij->i", a, np.cross(b, c))
 
-
-def _frozen(array) -> np.ndarray:
-    array = np.array(array)
-    array.flags.writeable = False
-    return array

@@ -1,8 +1,9 @@
 """Hidden-surface removal for pieces in the pad plane, in padded (N, C, 2) polygon form.
 
-Each piece is a convex polygon with an affine depth ``z = alpha + beta x + gamma y`` along
-the pressing direction (``plane`` rows ``(alpha, beta, gamma)``). Where pieces overlap in
-the pad plane, only the nearest (least ``z``) is reached by the pad; the rest of each
+Each piece is a convex polygon of ``polygon``'s batches with an affine depth
+``z = alpha + beta x + gamma y`` along the pressing direction (``plane`` rows
+``(alpha, beta, gamma)``). Where pieces overlap in the pad plane, only the nearest (least
+``z``) is reached by the pad (docs/CONVENTIONS.md, "A pad"); the rest of each
 piece is kept as convex sub-pieces with the same parent. Only folded or layered surface
 (scan defects, surfaces behind a thin part) ever overlaps, so this is the slow path.
 """
@@ -194,13 +195,7 @@ def _subtract(piece, occluder):
 
 
 def _halfplanes(poly):
-    """Half-planes ``(a, b, c)``, ``a x + b y <= c`` inside, of a convex CCW polygon.
-
-    Repeated vertices (clipping leaves them) give no half-plane: their complement would be
-    the whole plane.
-    """
-    edge = np.roll(poly, -1, axis=0) - poly
-    length = np.hypot(edge[:, 0], edge[:, 1])
-    edge, start = edge[length > 0], poly[length > 0]
-    a, b = edge[:, 1], -edge[:, 0]
-    return np.stack([a, b, a * start[:, 0] + b * start[:, 1]], axis=1)
+    """Half-planes of a convex CCW polygon, without those of repeated vertices (clipping
+    leaves them): their complement would be the whole plane."""
+    planes = polygon.halfplanes(poly)
+    return planes[(planes[:, 0] != 0.0) | (planes[:, 1] != 0.0)]

@@ -1,4 +1,4 @@
-"""Pad flat areas: unions of convex polygons in the pad plane.
+"""Pad flat areas: unions of convex polygons in the pad plane, and clipping by them.
 
 Data form
 ---------
@@ -6,8 +6,8 @@ A pad's flat area is a :class:`PadShape`: a tuple of disjoint convex polygons, e
 ``(k, 2)`` float64 array of vertices listed counter-clockwise in the pad axes ``(t1, t2)``,
 in metres, with the pad centre at the origin (docs/CONVENTIONS.md, "A pad"). Each polygon
 also carries its half-planes, ``(k, 3)`` rows ``(a, b, c)`` with ``a*x + b*y <= c`` inside and
-``(a, b)`` the unit outward normal of one edge, computed once at construction so that the
-clipping code can use them for every candidate.
+``(a, b)`` the unit outward normal of one edge (``polygon.halfplanes``), computed once at
+construction so that :func:`clip` can use them for every candidate.
 
 Three ways to make one:
 
@@ -15,7 +15,9 @@ Three ways to make one:
 - :func:`pad_from_link`: the flat area of a finger link mesh, found by clustering the link's
   own faces (paper, end of section IV-B).
 
-Everything here is a pure function of its arguments; no mesh is loaded in this module.
+:func:`clip` cuts projected triangles ``(k, 3, 2)`` by a pad into the padded ``(N, C, 2)``
+pieces of ``polygon``. Everything here is a pure function of its arguments; no mesh is
+loaded in this module.
 """
 
 from __future__ import annotations
@@ -24,16 +26,17 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
-from .. import tolerances
+from .. import checks, tolerances
+from . import adjacency, polygon
 
 __all__ = [
     "PadShape",
     "rectangle",
     "circle",
     "pad_from_link",
+    "from_spec",
+    "clip",
     "ANGLE_TOL",
     "PLANE_TOL",
 ]
@@ -73,6 +76,10 @@ ZERO_EDGE_REL = 1e-12
 #: reliable normal; they never seed a cluster and join one only by the plane test.
 DEGENERATE_REL = 1e-14
 
+#: A triangle cut by more pad edges than this is clipped the other way round by
+#: :func:`clip`: the pad piece by the triangle's three edges (a big face under a round pad).
+MAX_CUTS = 6
+
 
 # --------------------------------------------------------------------------- polygons
 
@@ -82,19 +89,9 @@ def _cross2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
-def _signed_area(poly: np.ndarray) -> float:
-    """Shoelace area of a (k, 2) polygon; positive when counter-clockwise."""
-    x, y = poly[:, 0], poly[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
-
-
-def _halfplanes(poly: np.ndarray) -> np.ndarray:
-    """(k, 3) rows ``(a, b, c)``, ``a*x + b*y <= c`` inside, of a CCW convex (k, 2) polygon."""
-    edge = np.roll(poly, -1, axis=0) - poly
-    length = np.hypot(edge[:, 0], edge[:, 1])
-    normal = np.stack([edge[:, 1], -edge[:, 0]], axis=1) / length[:, None]
-    offset = np.einsum("ij,ij->i", normal, poly)
-    return np.column_stack([normal, offset])
+def _area(poly: np.ndarray) -> float:
+    """Signed area of one (k, 2) polygon; positive when counter-clockwise."""
+    return float(polygon.signed_areas(poly[None])[0])
 
 
 def _check_piece(poly, index: int) -> np.ndarray:
@@ -110,7 +107,7 @@ def _check_piece(poly, index: int) -> np.ndarray:
     if scale == 0.0 or np.any(length <= ZERO_EDGE_REL * scale):
         raise ValueError(f"pad piece {index}: expected distinct consecutive vertices, "
                          f"got a zero-length edge")
-    area = _signed_area(p)
+    area = _area(p)
     if not area > 0.0:
         raise ValueError(f"pad piece {index}: expected counter-clockwise vertices in (t1, t2) "
                          f"(positive signed area), got signed area {area:.6g} m^2")
@@ -124,8 +121,7 @@ def _check_piece(poly, index: int) -> np.ndarray:
                          / (length * np.roll(length, -1)))) > 2.0 * math.pi + 1e-6:
         raise ValueError(f"pad piece {index}: expected a simple convex polygon, "
                          f"got one that winds more than once")
-    p.setflags(write=False)
-    return p
+    return checks.readonly(p)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -167,18 +163,13 @@ class PadShape:
         pieces = tuple(_check_piece(p, i) for i, p in enumerate(self.pieces))
         if not pieces:
             raise ValueError("expected at least one pad piece, got none")
-        planes = []
-        for p in pieces:
-            h = _halfplanes(p)
-            h.setflags(write=False)
-            planes.append(h)
         stacked = np.concatenate(pieces)
         bounds = np.stack([stacked.min(axis=0), stacked.max(axis=0)])
-        bounds.setflags(write=False)
         object.__setattr__(self, "pieces", pieces)
-        object.__setattr__(self, "_area", float(sum(_signed_area(p) for p in pieces)))
-        object.__setattr__(self, "_bounds", bounds)
-        object.__setattr__(self, "_halfplanes", tuple(planes))
+        object.__setattr__(self, "_area", float(sum(_area(p) for p in pieces)))
+        object.__setattr__(self, "_bounds", checks.readonly(bounds))
+        object.__setattr__(self, "_halfplanes",
+                           tuple(checks.readonly(polygon.halfplanes(p, unit=True)) for p in pieces))
 
     @property
     def area(self) -> float:
@@ -210,19 +201,6 @@ class PadShape:
                 f"bounds=[{lo[0]:.6g}, {lo[1]:.6g}]..[{hi[0]:.6g}, {hi[1]:.6g}])")
 
 
-def _positive(value, name: str) -> float:
-    if isinstance(value, bool):
-        raise ValueError(f"expected {name} as a positive finite number of metres, got {value!r}")
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"expected {name} as a positive finite number of metres, "
-                         f"got {value!r}") from None
-    if not (math.isfinite(v) and v > 0.0):
-        raise ValueError(f"expected {name} as a positive finite number of metres, got {v!r}")
-    return v
-
-
 def rectangle(size1: float, size2: float) -> PadShape:
     """A rectangular pad centred on the origin.
 
@@ -237,8 +215,8 @@ def rectangle(size1: float, size2: float) -> PadShape:
         One piece, vertices ``(-a, -b), (a, -b), (a, b), (-a, b)`` with ``a = size1/2``,
         ``b = size2/2``; area ``size1 * size2``.
     """
-    a = 0.5 * _positive(size1, "size1")
-    b = 0.5 * _positive(size2, "size2")
+    a = 0.5 * checks.positive(size1, "size1 (m)")
+    b = 0.5 * checks.positive(size2, "size2 (m)")
     return PadShape((np.array([[-a, -b], [a, -b], [a, b], [-a, b]]),))
 
 
@@ -263,7 +241,7 @@ def circle(radius: float, segments: int = 128) -> PadShape:
     PadShape
         One piece of ``segments`` vertices, counter-clockwise.
     """
-    r = _positive(radius, "radius")
+    r = checks.positive(radius, "radius (m)")
     if isinstance(segments, bool) or not isinstance(segments, (int, np.integer)) or segments < 3:
         raise ValueError(f"expected segments as an integer >= 3, got {segments!r}")
     n = int(segments)
@@ -287,6 +265,65 @@ def from_spec(kind: str, size) -> PadShape:
     if kind == "circle":
         return circle(size[0] if isinstance(size, (tuple, list)) else size)
     raise ValueError(f"unknown pad shape {kind!r}; expected 'rectangle' or 'circle'")
+
+
+# --------------------------------------------------------------------------- clipping
+
+
+def clip(triangles, pad: PadShape):
+    """Clip projected triangles by the pad's flat area.
+
+    Parameters
+    ----------
+    triangles : (k, 3, 2) float
+        Counter-clockwise in ``(t1, t2)``, m.
+    pad : PadShape
+
+    Returns
+    -------
+    pieces : (N, C, 2) float
+        Non-empty clipped pieces (``polygon`` form).
+    counts : (N,) int
+    parent : (N,) int
+        Row of ``triangles`` each piece came from.
+    """
+    out = []
+    for piece, planes in zip(pad.pieces, pad.halfplanes):
+        dist = triangles[..., 0, None] * planes[:, 0] + triangles[..., 1, None] * planes[:, 1] - planes[:, 2]
+        outside = dist > 0.0  # (k, 3, E)
+        dropped = outside.all(axis=1).any(axis=1)
+        cuts = outside.any(axis=1) & ~dropped[:, None]
+        n_cuts = cuts.sum(axis=1)
+        rows = np.flatnonzero(~dropped & (n_cuts == 0))
+        out.append((triangles[rows], np.full(len(rows), 3), rows))
+        rows = np.flatnonzero(~dropped & (n_cuts > 0) & (n_cuts <= MAX_CUTS))
+        if len(rows):
+            width = int(n_cuts[rows].max())
+            # per row, its cutting edges first; the rest of the list keeps everything
+            order = np.argsort(~cuts[rows], axis=1, kind="stable")[:, :width]
+            chosen = planes[order]
+            chosen[np.arange(width)[None, :] >= n_cuts[rows][:, None]] = polygon.KEEP_ALL
+            out.append((*polygon.clip_many(triangles[rows], np.full(len(rows), 3), chosen), rows))
+        rows = np.flatnonzero(~dropped & (n_cuts > MAX_CUTS))
+        if len(rows):
+            subject = np.repeat(piece[None], len(rows), axis=0)
+            clipped = polygon.clip_many(subject, np.full(len(rows), subject.shape[1]),
+                                        polygon.halfplanes(triangles[rows]))
+            out.append((*clipped, rows))
+    return _stack(out)
+
+
+def _stack(parts):
+    """One padded batch of the (pieces, counts, parent) parts; empty pieces dropped."""
+    parts = [p for p in parts if len(p[2])]
+    if not parts:
+        return np.zeros((0, 3, 2)), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    cap = max(p[0].shape[1] for p in parts)
+    pieces = np.concatenate([np.pad(p[0], ((0, 0), (0, cap - p[0].shape[1]), (0, 0))) for p in parts])
+    counts = np.concatenate([p[1] for p in parts])
+    parent = np.concatenate([p[2] for p in parts])
+    keep = counts >= 3
+    return pieces[keep], counts[keep], parent[keep]
 
 
 # --------------------------------------------------------------------------- hulls
@@ -342,7 +379,7 @@ def _union_is_convex(hull: np.ndarray, area: float, tol: float) -> bool:
     True when the hull exceeds them by at most ``CONVEX_REL`` of their area, or by the
     float noise ``tol`` (a length) along the hull's perimeter.
     """
-    return _signed_area(hull) - area <= max(CONVEX_REL * area, tol * _perimeter(hull))
+    return _area(hull) - area <= max(CONVEX_REL * area, tol * _perimeter(hull))
 
 
 def _outline_edges(tris: np.ndarray) -> np.ndarray:
@@ -464,7 +501,7 @@ def _convex_pieces(tris: np.ndarray, uv: np.ndarray, tol: float) -> list:
         poly = _trapezoid_polygon(lower, upper, tol)
         if len(poly) < 3:
             continue
-        area = _signed_area(poly)
+        area = _area(poly)
         if area <= 0.0:
             continue
         y0, y1 = lower[0, 1], upper[0, 1]
@@ -504,24 +541,6 @@ def _convex_pieces(tris: np.ndarray, uv: np.ndarray, tol: float) -> list:
 # --------------------------------------------------------------------------- link meshes
 
 
-def _edge_graph(faces: np.ndarray, keep: np.ndarray) -> coo_matrix:
-    """Face graph over shared edges among the faces with ``keep`` true.
-
-    Works on open borders and non-manifold edges: all faces around one edge are chained.
-    """
-    m = len(faces)
-    idx = np.flatnonzero(keep)
-    f = faces[idx]
-    edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
-    owner = np.tile(idx, 3)
-    order = np.lexsort((edges[:, 1], edges[:, 0]))
-    edges, owner = edges[order], owner[order]
-    same = np.all(edges[1:] == edges[:-1], axis=1)
-    a, b = owner[:-1][same], owner[1:][same]
-    data = np.ones(len(a), dtype=np.int8)
-    return coo_matrix((data, (a, b)), shape=(m, m))
-
-
 def _check_link_inputs(vertices, faces, normal, t1):
     v = np.asarray(vertices, dtype=np.float64)
     if v.ndim != 2 or v.shape[1] != 3 or len(v) < 3:
@@ -541,22 +560,13 @@ def _check_link_inputs(vertices, faces, normal, t1):
     if f.min() < 0 or f.max() >= len(v):
         raise ValueError(f"expected face indices in [0, {len(v) - 1}], "
                          f"got [{int(f.min())}, {int(f.max())}]")
-    n = np.asarray(normal, dtype=np.float64)
-    if n.shape != (3,) or not np.all(np.isfinite(n)):
-        raise ValueError(f"expected normal as a finite (3,) vector, got {np.asarray(normal)!r}")
-    length = float(np.linalg.norm(n))
-    if abs(length - 1.0) > tolerances.UNIT:
-        raise ValueError(f"expected a unit normal (length 1 within {tolerances.UNIT:g}), "
-                         f"got length {length:.9g}")
-    n = n / length
-    a = np.asarray(t1, dtype=np.float64)
-    if a.shape != (3,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"expected t1 as a finite (3,) vector, got {np.asarray(t1)!r}")
+    n = checks.unit(normal, "normal")
+    a = checks.array(t1, (3,), "t1")
     a_len = float(np.linalg.norm(a))
     perp = a - np.dot(a, n) * n
     perp_len = float(np.linalg.norm(perp))
-    # Same rule as a pad_axis in an input file: at least 1e-6 of it off the normal.
-    if a_len == 0.0 or perp_len < tolerances.UNIT * a_len:
+    # the rule of a pad_axis in an input file (frames.pad_frame)
+    if a_len == 0.0 or perp_len < tolerances.PARALLEL * a_len:
         angle = math.degrees(math.atan2(perp_len, abs(float(np.dot(a, n))))) if a_len else 0.0
         raise ValueError(f"expected t1 not parallel to the normal, got t1 = {a.tolist()} at "
                          f"{angle:.3g} degrees from normal = {n.tolist()}")
@@ -619,10 +629,8 @@ def pad_from_link(vertices, faces, normal, t1, *, angle_tol: float = ANGLE_TOL,
         the link faces the pressing direction.
     """
     v, f, n, u1 = _check_link_inputs(vertices, faces, normal, t1)
-    for name, tol in (("angle_tol", angle_tol), ("plane_tol", plane_tol)):
-        if isinstance(tol, bool) or not (isinstance(tol, (int, float, np.floating)) and
-                                         math.isfinite(tol) and tol > 0.0):
-            raise ValueError(f"expected {name} as a positive finite number, got {tol!r}")
+    angle_tol = checks.positive(angle_tol, "angle_tol (rad)")
+    plane_tol = checks.positive(plane_tol, "plane_tol (m)")
     if not angle_tol < math.pi / 2:
         raise ValueError(f"expected angle_tol below pi/2 rad, got {angle_tol!r}")
     u2 = np.cross(n, u1)
@@ -665,9 +673,10 @@ def pad_from_link(vertices, faces, normal, t1, *, angle_tol: float = ANGLE_TOL,
     d = (v - tri[seed].mean(axis=0)) @ m_s
     on_plane = np.abs(d) <= plane_tol
     coplanar = np.all(on_plane[f], axis=1) & (~solid | (unit @ m_s >= math.cos(angle_tol)))
-    graph = _edge_graph(f, coplanar)
-    _, label = connected_components(graph, directed=False)
-    cluster = np.flatnonzero(coplanar & (label == label[seed]))
+    # shared edges found on undirected vertex pairs: the winding of a link mesh is not trusted
+    members = np.flatnonzero(coplanar)
+    label = adjacency.regions(*adjacency.face_adjacency_csr(adjacency.half_edges(f), len(f)), members)
+    cluster = members[label == label[np.searchsorted(members, seed)]]
 
     # Project on the pad plane.
     used, local = np.unique(f[cluster], return_inverse=True)
@@ -691,5 +700,5 @@ def pad_from_link(vertices, faces, normal, t1, *, angle_tol: float = ANGLE_TOL,
         pieces = [_drop_collinear(hull, noise)]
     else:
         pieces = [_drop_collinear(p, noise) for p in _convex_pieces(local, uv, noise)]
-        pieces.sort(key=lambda p: (-_signed_area(p), tuple(p.mean(axis=0))))
+        pieces.sort(key=lambda p: (-_area(p), tuple(p.mean(axis=0))))
     return PadShape(tuple(pieces)), center

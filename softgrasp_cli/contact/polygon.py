@@ -1,8 +1,9 @@
 """Batches of convex polygons in the pad plane, in padded (N, C, 2) float form.
 
-Row ``i`` holds ``counts[i]`` counter-clockwise vertices in ``polygons[i, :counts[i]]``; the
-slots after them are unused. A half-plane is a row ``(a, b, c)``: inside when
-``a x + b y <= c``. Rows with fewer than three vertices are empty.
+Row ``i`` holds ``counts[i]`` counter-clockwise vertices in ``polygons[i, :counts[i]]``, in the
+pad axes ``(t1, t2)``, metres (docs/CONVENTIONS.md, "A pad"); the slots after them are
+unused. Rows with fewer than three vertices are empty. A half-plane is a row ``(a, b, c)``:
+inside when ``a x + b y <= c``.
 """
 
 from __future__ import annotations
@@ -79,31 +80,44 @@ def clip_many(polygons, counts, planes) -> tuple[np.ndarray, np.ndarray]:
     return polygons, counts
 
 
-def triangle_halfplanes(triangles) -> np.ndarray:
-    """Half-planes of counter-clockwise triangles.
+def halfplanes(polygons, unit: bool = False) -> np.ndarray:
+    """Half-planes of the edges of counter-clockwise convex polygons.
 
     Parameters
     ----------
-    triangles : (N, 3, 2) float
+    polygons : (..., k, 2) float
+        Every vertex live (no padded slots).
+    unit : bool
+        Scale each row so that ``(a, b)`` is the unit outward normal.
 
     Returns
     -------
-    planes : (N, 3, 3) float
-        Edge ``k`` runs from vertex ``k`` to ``k + 1``; inside is to its left.
+    planes : (..., k, 3) float
+        Edge ``j`` runs from vertex ``j`` to ``j + 1``; inside is to its left. A zero-length
+        edge gives ``(0, 0, 0)`` (or NaN with ``unit``): it cuts nothing.
     """
-    start = triangles
-    edge = np.roll(triangles, -1, axis=1) - start
+    polygons = np.asarray(polygons, dtype=np.float64)
+    edge = np.roll(polygons, -1, axis=-2) - polygons
     a, b = edge[..., 1], -edge[..., 0]
-    return np.stack([a, b, a * start[..., 0] + b * start[..., 1]], axis=-1)
+    if unit:
+        length = np.hypot(edge[..., 0], edge[..., 1])
+        a, b = a / length, b / length
+    return np.stack([a, b, a * polygons[..., 0] + b * polygons[..., 1]], axis=-1)
 
 
-def signed_areas(polygons, counts) -> np.ndarray:
-    """Shoelace areas, positive for counter-clockwise rows; (N,) float."""
-    x, y, x1, y1, live = _edges(polygons, counts)
+def signed_areas(polygons, counts=None) -> np.ndarray:
+    """Shoelace areas, positive for counter-clockwise rows; (N,) float.
+
+    ``counts`` defaults to every slot live.
+    """
+    polygons = np.asarray(polygons, dtype=np.float64)
+    if counts is None:
+        counts = np.full(len(polygons), polygons.shape[1])
+    x, y, x1, y1, live = edges(polygons, counts)
     return 0.5 * np.sum(np.where(live, x * y1 - x1 * y, 0.0), axis=1)
 
 
-def _edges(polygons, counts):
+def edges(polygons, counts):
     """Edge endpoints of every row and which edges exist."""
     cap = polygons.shape[1]
     slots = np.arange(cap)

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from softgrasp_cli.contact import adjacency as graph
+from softgrasp_cli.contact import adjacency
 
 
 # --------------------------------------------------------------------------
@@ -79,9 +79,9 @@ def partition(labels, members) -> set[frozenset]:
     return {frozenset(g) for g in groups.values()}
 
 
-def adjacency(faces):
-    half = graph.half_edges(faces)
-    return half, graph.face_adjacency_csr(half, len(faces))
+def built(faces):
+    half = adjacency.half_edges(faces)
+    return half, adjacency.face_adjacency_csr(half, len(faces))
 
 
 def grid_faces(nx: int, ny: int) -> np.ndarray:
@@ -110,7 +110,7 @@ def sphere_faces():
 
 
 def test_closed_icosphere_has_three_symmetric_neighbours_per_face(sphere_faces):
-    half, (indptr, indices) = adjacency(sphere_faces)
+    half, (indptr, indices) = built(sphere_faces)
     m = len(sphere_faces)
     assert half.n_border == 0
     assert len(half.extra) == 0
@@ -127,7 +127,7 @@ def test_closed_icosphere_has_three_symmetric_neighbours_per_face(sphere_faces):
 
 
 def test_pairs_are_twins_of_the_same_undirected_edge(sphere_faces):
-    half = graph.half_edges(sphere_faces)
+    half = adjacency.half_edges(sphere_faces)
     tails = sphere_faces.reshape(-1)
     heads = sphere_faces[:, [1, 2, 0]].reshape(-1)
     a, b = half.pairs[:, 0], half.pairs[:, 1]
@@ -140,7 +140,7 @@ def test_pairs_are_twins_of_the_same_undirected_edge(sphere_faces):
 def test_open_grid_border_count_and_neighbours():
     nx, ny = 7, 4
     faces = grid_faces(nx, ny)
-    half, (indptr, indices) = adjacency(faces)
+    half, (indptr, indices) = built(faces)
     assert half.n_border == 2 * (nx + ny)  # boundary segments of the rectangle
     assert len(half.extra) == 0
     expected = neighbour_sets(faces)
@@ -162,7 +162,7 @@ def test_open_grid_border_count_and_neighbours():
 
 
 def test_single_triangle_has_no_neighbours():
-    half, (indptr, indices) = adjacency(np.array([[0, 1, 2]]))
+    half, (indptr, indices) = built(np.array([[0, 1, 2]]))
     assert half.n_border == 3
     assert indptr.tolist() == [0, 0]
     assert len(indices) == 0
@@ -174,7 +174,7 @@ def test_non_manifold_edge_connects_every_face_on_it(pages):
     faces = [[0, 1, 2 + k] if k % 2 == 0 else [1, 0, 2 + k] for k in range(pages)]
     faces.append([0, 2, 2 + pages])
     faces = np.array(faces)
-    half, (indptr, indices) = adjacency(faces)
+    half, (indptr, indices) = built(faces)
     assert len(half.extra) == pages * (pages - 1) // 2
     lists = csr_lists(indptr, indices)
     for k in range(pages):
@@ -183,14 +183,14 @@ def test_non_manifold_edge_connects_every_face_on_it(pages):
             others.add(pages)
         assert set(lists[k]) == others
     assert lists[pages] == [0]
-    labels = graph.components(indptr, indices)
+    labels = adjacency.components(indptr, indices)
     assert len(set(labels.tolist())) == 1
 
 
 def test_face_sharing_all_edges_with_another_is_listed_once():
     # a closed two-triangle "pillow": both faces on the same three vertices
     faces = np.array([[0, 1, 2], [0, 2, 1]])
-    _, (indptr, indices) = adjacency(faces)
+    _, (indptr, indices) = built(faces)
     assert csr_lists(indptr, indices) == [[1], [0]]
 
 
@@ -202,8 +202,8 @@ def test_face_sharing_all_edges_with_another_is_listed_once():
 def test_components_of_two_disjoint_spheres(sphere_faces):
     n_vertices = int(sphere_faces.max()) + 1
     faces = np.concatenate([sphere_faces, sphere_faces + n_vertices])
-    _, (indptr, indices) = adjacency(faces)
-    labels = graph.components(indptr, indices)
+    _, (indptr, indices) = built(faces)
+    labels = adjacency.components(indptr, indices)
     m = len(sphere_faces)
     assert len(np.unique(labels)) == 2
     assert len(np.unique(labels[:m])) == 1
@@ -213,16 +213,16 @@ def test_components_of_two_disjoint_spheres(sphere_faces):
 
 def test_components_with_isolated_faces():
     faces = np.array([[0, 1, 2], [3, 4, 5], [6, 7, 8], [7, 6, 9]])
-    _, (indptr, indices) = adjacency(faces)
+    _, (indptr, indices) = built(faces)
     assert csr_lists(indptr, indices) == [[], [], [3], [2]]
-    labels = graph.components(indptr, indices)
+    labels = adjacency.components(indptr, indices)
     assert partition(labels, range(4)) == {frozenset({0}), frozenset({1}), frozenset({2, 3})}
 
 
 def test_components_when_every_face_is_isolated():
     faces = np.array([[0, 1, 2], [3, 4, 5], [6, 7, 8]])
-    _, (indptr, indices) = adjacency(faces)
-    assert sorted(graph.components(indptr, indices).tolist()) == [0, 1, 2]
+    _, (indptr, indices) = built(faces)
+    assert sorted(adjacency.components(indptr, indices).tolist()) == [0, 1, 2]
 
 
 # --------------------------------------------------------------------------
@@ -252,9 +252,9 @@ def test_consistent_winding_of_randomly_flipped_sphere(sphere_faces, seed):
     rng = np.random.default_rng(seed)
     scrambled, flipped = flip_some(sphere_faces, rng)
     assert flipped.any()
-    half = graph.half_edges(scrambled)
+    half = adjacency.half_edges(scrambled)
     assert not half.consistent.all()
-    result = graph.consistent_winding(scrambled, half)
+    result = adjacency.consistent_winding(scrambled, half)
     assert result.shape == sphere_faces.shape
     # same vertex triples
     assert sorted(map(sorted, result.tolist())) == sorted(map(sorted, sphere_faces.tolist()))
@@ -262,13 +262,13 @@ def test_consistent_winding_of_randomly_flipped_sphere(sphere_faces, seed):
     # a closed sphere has only one consistent winding up to a global flip
     labels = np.zeros(len(result), dtype=int)
     assert_same_up_to_one_flip_per_component(sphere_faces, result, labels)
-    assert graph.half_edges(result).consistent.all()
+    assert adjacency.half_edges(result).consistent.all()
     # the input is not modified
     assert np.array_equal(scrambled, flip_some(sphere_faces, np.random.default_rng(seed))[0])
 
 
 def test_consistent_winding_keeps_a_consistent_mesh(sphere_faces):
-    result = graph.consistent_winding(sphere_faces, graph.half_edges(sphere_faces))
+    result = adjacency.consistent_winding(sphere_faces, adjacency.half_edges(sphere_faces))
     assert np.array_equal(result, sphere_faces)
 
 
@@ -280,10 +280,10 @@ def test_consistent_winding_of_several_components_with_border_and_non_manifold_e
     parts = [sphere_faces, grid + offset, book + offset + int(grid.max()) + 1]
     faces = np.concatenate(parts)
     scrambled, _ = flip_some(faces, rng, 0.5)
-    half = graph.half_edges(scrambled)
-    result = graph.consistent_winding(scrambled, half)
+    half = adjacency.half_edges(scrambled)
+    result = adjacency.consistent_winding(scrambled, half)
     assert_manifold_edges_both_ways(result)
-    _, (indptr, indices) = adjacency(faces)
+    _, (indptr, indices) = built(faces)
     # the sphere and the grid have one consistent winding each, up to a flip
     labels = np.repeat([0, 1, 2], [len(p) for p in parts])
     sphere_and_grid = labels < 2
@@ -295,7 +295,7 @@ def test_consistent_winding_of_several_components_with_border_and_non_manifold_e
 def test_consistent_winding_leaves_a_consistent_pillow_alone():
     # component A: a closed pillow, already consistent; component B: two triangles, one flipped
     faces = np.array([[0, 1, 2], [0, 2, 1], [3, 4, 5], [3, 4, 6]])
-    result = graph.consistent_winding(faces, graph.half_edges(faces))
+    result = adjacency.consistent_winding(faces, adjacency.half_edges(faces))
     assert_manifold_edges_both_ways(result)
 
 
@@ -307,9 +307,9 @@ def test_consistent_winding_leaves_a_consistent_pillow_alone():
 def test_regions_of_two_disjoint_spheres(sphere_faces):
     n_vertices = int(sphere_faces.max()) + 1
     faces = np.concatenate([sphere_faces, sphere_faces + n_vertices])
-    _, (indptr, indices) = adjacency(faces)
+    _, (indptr, indices) = built(faces)
     members = np.arange(len(faces))
-    labels = graph.regions(indptr, indices, members)
+    labels = adjacency.regions(indptr, indices, members)
     assert labels.shape == (len(faces),)
     assert sorted(np.unique(labels).tolist()) == [0, 1]
     m = len(sphere_faces)
@@ -320,8 +320,8 @@ def test_regions_of_two_disjoint_spheres(sphere_faces):
 def test_regions_of_random_subset_match_bfs(sphere_faces, seed, fraction):
     rng = np.random.default_rng(seed)
     members = np.flatnonzero(rng.random(len(sphere_faces)) < fraction)
-    _, (indptr, indices) = adjacency(sphere_faces)
-    labels = graph.regions(indptr, indices, members)
+    _, (indptr, indices) = built(sphere_faces)
+    labels = adjacency.regions(indptr, indices, members)
     expected = bfs_regions(neighbour_sets(sphere_faces), members)
     assert partition(labels, members) == set(expected)
     assert sorted(np.unique(labels).tolist()) == list(range(len(expected)))
@@ -332,8 +332,8 @@ def test_regions_of_a_cap_and_a_band_with_a_hole(sphere_faces):
     vertices = trimesh.creation.icosphere(subdivisions=3).vertices
     z = vertices[sphere_faces].mean(axis=1)[:, 2]
     members = np.flatnonzero((z > 0.8) | ((z > -0.2) & (z < 0.2)))
-    _, (indptr, indices) = adjacency(sphere_faces)
-    labels = graph.regions(indptr, indices, members)
+    _, (indptr, indices) = built(sphere_faces)
+    labels = adjacency.regions(indptr, indices, members)
     assert partition(labels, members) == {
         frozenset(np.flatnonzero(z > 0.8).tolist()),
         frozenset(np.flatnonzero((z > -0.2) & (z < 0.2)).tolist()),
@@ -342,12 +342,12 @@ def test_regions_of_a_cap_and_a_band_with_a_hole(sphere_faces):
 
 def test_regions_cross_non_manifold_edges_and_handle_edge_cases():
     faces = np.array([[0, 1, 2], [1, 0, 3], [0, 1, 4], [5, 6, 7]])
-    _, (indptr, indices) = adjacency(faces)
-    labels = graph.regions(indptr, indices, np.array([0, 1, 2, 3]))
+    _, (indptr, indices) = built(faces)
+    labels = adjacency.regions(indptr, indices, np.array([0, 1, 2, 3]))
     assert partition(labels, [0, 1, 2, 3]) == {frozenset({0, 1, 2}), frozenset({3})}
     # only the first and last of the book: still joined by the shared edge
-    assert len(set(graph.regions(indptr, indices, np.array([0, 2])).tolist())) == 1
-    assert graph.regions(indptr, indices, np.array([], dtype=int)).shape == (0,)
-    assert graph.regions(indptr, indices, np.array([3])).tolist() == [0]
+    assert len(set(adjacency.regions(indptr, indices, np.array([0, 2])).tolist())) == 1
+    assert adjacency.regions(indptr, indices, np.array([], dtype=int)).shape == (0,)
+    assert adjacency.regions(indptr, indices, np.array([3])).tolist() == [0]
     # the highest face id as a member (searchsorted lands past the end)
-    assert graph.regions(indptr, indices, np.array([0, 3])).tolist() in ([0, 1], [1, 0])
+    assert adjacency.regions(indptr, indices, np.array([0, 3])).tolist() in ([0, 1], [1, 0])

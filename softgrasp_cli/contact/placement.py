@@ -1,0 +1,176 @@
+"""Placement of a pad: where a pad sliding along its pressing direction first touches.
+
+Data form: a pad frame is a (3, 3) float array of rows ``n, t1, t2`` (``frames.pad_frame``;
+docs/CONVENTIONS.md, "A pad") about an origin ``o`` (3,), object frame, metres. A depth is
+``z = n . (X - o)``. The faces found are handed on as :class:`Projected`: each face as its
+triangle ``(3, 2)`` projected on ``(t1, t2)``, counter-clockwise, with its depth as the
+affine function ``z = alpha + beta x + gamma y``.
+
+The distance from the pad at its start to the mesh (FCL) bounds the free travel from below;
+the first touch is then looked for through thin slabs of the pad's swept prism, widening
+them, instead of collecting every face of the whole prism.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import tolerances
+from . import pads
+from .mesh import PreparedMesh
+
+#: Depth of the first slab searched for the first touch, in units of h_max; it widens 4x
+#: per step. Thin, because the distance bound is usually within a few micrometres of it.
+FIRST_SLAB = 0.1
+
+#: Slack (m) on FCL query boxes; exact clipping follows, so extra faces are harmless.
+QUERY_SLACK = 1e-7
+
+
+@dataclass(frozen=True, slots=True)
+class Projected:
+    """Faces facing the pad, projected to the pad plane.
+
+    Attributes
+    ----------
+    faces : (k,) int
+        Mesh face ids.
+    triangles : (k, 3, 2) float
+        Counter-clockwise in ``(t1, t2)``, m.
+    z : (k, 3) float
+        Vertex depths along ``n``, m.
+    plane : (k, 3) float
+        ``(alpha, beta, gamma)`` of ``z = alpha + beta x + gamma y``.
+    """
+
+    faces: np.ndarray
+    triangles: np.ndarray
+    z: np.ndarray
+    plane: np.ndarray
+
+
+def place(mesh: PreparedMesh, origin, frame, pad: pads.PadShape, h_max: float, *,
+          start: float | None = None, travel: float | None = None):
+    """First-touch depth, and the facing faces that the pad pressed ``h_max`` may reach.
+
+    Parameters
+    ----------
+    mesh : PreparedMesh
+    origin : (3,) float
+        A point of the pad's centre line, m.
+    frame : (3, 3) float
+        Rows ``n, t1, t2``.
+    pad : PadShape
+    h_max : float
+        Press depth beyond first touch, m.
+    start : float, optional
+        Depth where the pad starts; surface behind it is never touched. By default the pad
+        starts outside the whole mesh.
+    travel : float, optional
+        Farthest the pad may slide from ``start`` before touching, m.
+
+    Returns
+    -------
+    touch : float or None
+        Depth ``z`` of the first touch; None when the pad touches nothing.
+    pressed : Projected or None
+        Facing faces that meet the pad's prism from ``touch`` to ``touch + h_max``.
+    """
+    z_mid = float(frame[0] @ (mesh.center - origin))
+    z_far = z_mid + mesh.radius * (1.0 + 1e-9)
+    z_near = z_mid - mesh.radius * (1.0 + 1e-9) if start is None else float(start)
+    if travel is not None:
+        z_far = min(z_far, z_near + float(travel))
+    if z_near >= z_far:
+        return None, None
+    # a surface point in the pad's prism at depth z is within z - z_near of the pad at start
+    z_lo = z_near + mesh.bvh.distance_to_box(*_box(origin, frame, pad, z_near - 1e-9, z_near))
+    # the bound is often tight: a thin first slab finds the touch among few faces
+    width = FIRST_SLAB * h_max
+    while z_lo < z_far:
+        z_hi = min(z_lo + width, z_far)
+        found = faces_in_slab(mesh, origin, frame, pad, z_lo, z_hi)
+        touch = first_touch(found, pad, z_near)
+        # faces reaching into the slab elsewhere may touch deeper: only a touch inside counts
+        if touch is not None and touch <= z_hi:
+            if touch + h_max > z_hi:
+                found = faces_in_slab(mesh, origin, frame, pad, touch, touch + h_max)
+            return touch, found
+        z_lo, width = z_hi, 4.0 * width
+    return None, None
+
+
+def first_touch(swept: Projected, pad: pads.PadShape, z_near: float) -> float | None:
+    """Depth ``z`` where the sliding pad first meets the facing surface, or None.
+
+    Only faces that may hold the minimum are clipped: a face whose lowest vertex lies
+    deeper than some vertex already inside the pad cannot.
+    """
+    if len(swept.faces) == 0:
+        return None
+    z = np.maximum(swept.z, z_near) if np.isfinite(z_near) else swept.z
+    inside = np.zeros(swept.z.shape, dtype=bool)
+    for planes in pad.halfplanes:
+        dist = swept.triangles[..., 0, None] * planes[:, 0] + swept.triangles[..., 1, None] * planes[:, 1] - planes[:, 2]
+        inside |= (dist <= 0.0).all(axis=-1)
+    bound = np.min(np.where(inside, z, np.inf))
+    rows = np.flatnonzero(z.min(axis=1) <= bound)
+    pieces, counts, parent = pads.clip(swept.triangles[rows], pad)
+    if len(parent) == 0:
+        return None
+    plane = swept.plane[rows][parent]
+    depth = plane[:, 0:1] + plane[:, 1:2] * pieces[..., 0] + plane[:, 2:3] * pieces[..., 1]
+    live = np.arange(pieces.shape[1])[None, :] < counts[:, None]
+    touch = float(np.min(np.where(live, depth, np.inf)))
+    return max(touch, z_near)
+
+
+def faces_in_slab(mesh: PreparedMesh, origin, frame, pad: pads.PadShape, z0: float, z1: float,
+                  away: bool = False) -> Projected:
+    """Facing faces (or, with ``away``, faces facing away) that meet the box over the pad's
+    bounds from depth ``z0`` to ``z1`` (FCL), projected."""
+    return project(mesh, mesh.bvh.faces_in_box(*_box(origin, frame, pad, z0, z1)), origin, frame, away)
+
+
+def project(mesh: PreparedMesh, faces, origin, frame, away: bool = False) -> Projected:
+    """Faces that face the pad (or, with ``away``, that face away), in pad coordinates about ``origin``.
+
+    Parameters
+    ----------
+    mesh : PreparedMesh
+    faces : (k,) int
+    origin : (3,) float
+    frame : (3, 3) float
+        Rows ``n, t1, t2``.
+    away : bool
+        Keep the faces with ``m . n > FACING`` instead of ``m . n < -FACING``.
+    """
+    faces = np.asarray(faces, dtype=np.int64)
+    facing = mesh.face_normals[faces] @ frame[0]
+    faces = faces[facing > tolerances.FACING] if away else faces[facing < -tolerances.FACING]
+    corners = mesh.vertices[mesh.faces[faces]] - origin
+    local = corners @ frame.T  # (k, 3, [z, x, y])
+    z, xy = local[..., 0], local[..., 1:]
+    d1, d2 = xy[:, 1] - xy[:, 0], xy[:, 2] - xy[:, 0]
+    det = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+    keep = det != 0.0
+    faces, z, xy, d1, d2, det = faces[keep], z[keep], xy[keep], d1[keep], d2[keep], det[keep]
+    dz1, dz2 = z[:, 1] - z[:, 0], z[:, 2] - z[:, 0]
+    beta = (dz1 * d2[:, 1] - dz2 * d1[:, 1]) / det
+    gamma = (d1[:, 0] * dz2 - d2[:, 0] * dz1) / det
+    alpha = z[:, 0] - beta * xy[:, 0, 0] - gamma * xy[:, 0, 1]
+    cw = det < 0.0
+    xy[cw] = xy[cw][:, [0, 2, 1]]
+    z[cw] = z[cw][:, [0, 2, 1]]
+    return Projected(faces, xy, z, np.stack([alpha, beta, gamma], axis=1))
+
+
+def _box(origin, frame, pad, z0, z1):
+    """Centre, rotation and half extents of the box over the pad's bounds from z0 to z1."""
+    lo, hi = pad.bounds
+    mid = (lo + hi) / 2.0
+    centre = origin + frame[1] * mid[0] + frame[2] * mid[1] + frame[0] * (z0 + z1) / 2.0
+    half = np.array([(hi[0] - lo[0]) / 2.0, (hi[1] - lo[1]) / 2.0, (z1 - z0) / 2.0]) + QUERY_SLACK
+    return centre, frame[[1, 2, 0]].T, half
