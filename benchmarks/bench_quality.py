@@ -1,10 +1,10 @@
 """Median time of ``grasp_quality`` on a few two- and three-finger grasps.
 
-``python -m benchmarks.bench_quality`` prints a table (``make bench`` includes it); ``run()``
+``python -m benchmarks.bench_quality [--repeats N]`` prints a table (``make bench`` includes it); ``run()``
 returns the figures. Each figure is the median over ``repeats`` calls
 (``time.perf_counter``), in milliseconds, of ``grasp_quality`` with the default
-``tol=1e-6`` (q and the proven bracket) and, for two fingers, of the general solver of
-``softgrasp_cli.quality`` on the same grasp (which ``grasp_quality`` uses for three or more
+``tol=1e-6`` (q and the proven bracket) and, for two fingers, of the general solver
+(``softgrasp_cli.quality.general.solve``) on the same grasp (which ``grasp_quality`` uses for three or more
 fingers), interleaved in the same run, so that their ratio is fair on a noisy machine.
 Besides the hand-made grasps ("2 ..." and "3 ..."), realistic
 two-finger grasps ("real ..."): two opposed pads, centres of pressure 2-8 cm apart (a few
@@ -19,8 +19,7 @@ import time
 
 import numpy as np
 
-from softgrasp_cli.quality import general as quality
-from softgrasp_cli.quality import grasp_quality
+from softgrasp_cli.quality import general, grasp_quality
 
 MU, F_MAX = 0.8, 15.0
 
@@ -90,8 +89,7 @@ def _median_ms(fn, repeats):
 
 def _general(p, n, e, c, gws):
     """The general solver alone (the two-finger dispatch of grasp_quality bypassed)."""
-    gr = quality._make_grasp(p, n, quality._default_t1(n), e, c, MU, F_MAX, gws == "l1")
-    return quality._quality(gr, 1e-6)
+    return general.solve(p, n, e, c, MU, F_MAX, gws == "l1", 1e-6)
 
 
 def run(repeats: int = 50) -> dict:
@@ -157,4 +155,8 @@ def print_table(out):
 
 
 if __name__ == "__main__":
-    print_table(run())
+    import argparse
+
+    parser = argparse.ArgumentParser(description="Median time of grasp_quality on a few grasps.")
+    parser.add_argument("--repeats", type=int, default=50, help="calls per figure (default 50)")
+    print_table(run(parser.parse_args().repeats))

@@ -8,3 +8,22 @@ FACING = 1e-9
 #: normalised within it. Four printed digits (0.7071, 0.7071, 0) are accepted; a vector
 #: further off is a mistake and rejected.
 UNIT = 1e-4
+
+#: Holding forces (quality.holding) are returned only when their net wrench balances the
+#: weight to this fraction of it (moments over the grasp size): a force command this close
+#: is as good as exact for a gripper, and OSQP's polished solutions reach ~1e-12.
+HOLD_EQUILIBRIUM = 1e-6
+
+#: A ``pad_axis`` (or ``t1``) is parallel to the normal when the sine of their angle is below
+#: this: its part orthogonal to the normal would carry too few digits to fix ``t1``. A
+#: finger's ``pad_axis`` is orthogonal to its closing direction when their cosine is below it.
+PARALLEL = 1e-6
+
+#: Largest ``|R^T R - I|`` entry and ``|det R - 1|`` of a pose matrix in an input file, and
+#: largest deviation of its last row from ``0 0 0 1``: a matrix printed to 7 digits passes,
+#: a scaled or sheared one does not. The accepted rounding is removed (nearest rotation).
+ROTATION = 1e-6
+
+#: Grasp quality: a support value (or q) below this fraction of f_max is reported as exactly
+#: zero (no zero-moment force resists gravity in that direction); rounding of the dual.
+ZERO_FORCE = 1e-12

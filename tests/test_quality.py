@@ -1,8 +1,9 @@
 """Tests of softgrasp_cli.quality against closed forms, a brute-force LP and invariances.
 
 Every expected value comes from somewhere else than the code under test: closed forms
-derived in the comments below, or linear programs over sampled ellipsoid points
-(``scipy.optimize.linprog``) written here from the definitions of DESIGN.md.
+derived in the comments below, or linear programs (``scipy.optimize.linprog``) over sampled
+ellipsoid points and over the primitive wrenches of Ferrari and Canny, written here from the
+definitions of docs/quality.md.
 """
 
 import numpy as np
@@ -10,6 +11,8 @@ import pytest
 from scipy.optimize import linprog
 
 from softgrasp_cli.quality import Quality, ferrari_canny, grasp_quality, linearised_quality, max_weight
+from softgrasp_cli.quality.general import search
+from softgrasp_cli.reasons import Reason
 
 MU, FMAX = 0.8, 15.0
 REL = 1e-6  # the accuracy asked of q
@@ -339,19 +342,22 @@ def test_circle_of_minimisers_closes_its_bracket(gws):
 def test_degenerate_grasps_give_zero_with_a_reason():
     p, n, e = opposed()
     cases = {
-        "one finger": (p[:1], n[:1], e[:1]),
-        "line": (p, n, np.zeros(2)),  # two point contacts: free to spin about their axis
-        "no fingers": (np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)),
+        "one finger": (p[:1], n[:1], e[:1], Reason.TOO_FEW_FINGERS),
+        # two point contacts: free to spin about their axis
+        "line": (p, n, np.zeros(2), Reason.COLLINEAR_POINT_CONTACTS),
+        "no fingers": (np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), Reason.TOO_FEW_FINGERS),
     }
     three = np.array([[-0.03, 0, 0], [0.0, 0, 0], [0.03, 0, 0]])
-    cases["line 3"] = (three, np.array([[1.0, 0, 0], [0, 1.0, 0], [-1.0, 0, 0]]), np.zeros(3))
+    cases["line 3"] = (three, np.array([[1.0, 0, 0], [0, 1.0, 0], [-1.0, 0, 0]]), np.zeros(3),
+                       Reason.COLLINEAR_POINT_CONTACTS)
     # both pads press the same way: nothing holds the object against +x
-    cases["closure"] = (p, np.array([[1.0, 0, 0], [1.0, 0, 0]]), e)
-    for key, (pp, nn, ee) in cases.items():
+    cases["closure"] = (p, np.array([[1.0, 0, 0], [1.0, 0, 0]]), e, Reason.NO_ZERO_MOMENT_RESISTANCE)
+    for key, (pp, nn, ee, code) in cases.items():
         for gws in ("linf", "l1"):
             q = grasp_quality(pp, nn, ee, mu=MU, f_max=FMAX, center=ORIGIN, gws=gws)
             assert q.q == 0.0 and q.q_lower == 0.0 and q.q_upper == 0.0, key
-            assert q.reason, key
+            assert q.reason and "," not in q.reason, key
+            assert q.reason_code == code, key
             assert np.all(np.isfinite(q.worst_gravity)), key
             assert np.linalg.norm(q.worst_gravity) == pytest.approx(1.0), key
     assert "one finger" in grasp_quality(p[:1], n[:1], e[:1], mu=MU, f_max=FMAX, center=ORIGIN).reason
@@ -396,6 +402,79 @@ def test_max_weight_is_consistent_with_q():
     assert min(weights) >= q.q * (1 - REL)
 
 
+def fc_primitives(points, normals, t1, e_n, center, rho, edges, soft_samples):
+    """Per finger, the primitive wrenches of Ferrari and Canny (unit normal force): cone
+    edges for point contacts, Fibonacci points of the ellipsoid for soft ones."""
+    out = []
+    for p, nrm, t, e in zip(points, normals, t1, e_n):
+        t = t - (t @ nrm) * nrm
+        t /= np.linalg.norm(t)
+        if e > 0:
+            s = fibonacci(soft_samples)
+        else:
+            th = 2 * np.pi * np.arange(edges) / edges
+            s = np.stack([np.cos(th), np.sin(th), 0 * th], axis=1)
+        f = nrm + MU * (s[:, :1] * t + s[:, 1:2] * np.cross(nrm, t))
+        torque = np.cross(p - center, f) + (MU * e * s[:, 2])[:, None] * nrm
+        out.append(np.concatenate([f, torque / rho], axis=1))
+    return out
+
+
+def fc_radial(sets, u, l1):
+    """max{t : t u in P} by a linear program, P the hull of all primitives (l1) or the sum
+    of the per-finger hulls of 0 and the primitives (linf); and the normal of the supporting
+    hyperplane there (the equality rows' duals), scaled to y . (t u) = 1."""
+    k = sum(len(s) for s in sets)
+    W = np.concatenate(sets)
+    a_eq = np.zeros((6, k + 1))
+    a_eq[:, :k], a_eq[:, k] = W.T, -u
+    owner = np.repeat(np.arange(len(sets)), [len(s) for s in sets])
+    a_cap = np.zeros((1 if l1 else len(sets), k + 1))
+    a_cap[0 if l1 else owner, np.arange(k)] = 1.0
+    cost = np.zeros(k + 1)
+    cost[k] = -1.0
+    if l1:  # the hull of the primitives: weights summing to 1
+        r = linprog(cost, A_eq=np.concatenate([a_eq, a_cap]), b_eq=np.r_[np.zeros(6), 1.0], bounds=(0, None), method="highs")
+    else:
+        r = linprog(cost, A_ub=a_cap, b_ub=np.ones(len(a_cap)), A_eq=a_eq, b_eq=np.zeros(6), bounds=(0, None), method="highs")
+    assert r.status == 0
+    t, y = r.x[k], r.eqlin.marginals[:6]
+    return t, y / (y @ (t * u))
+
+
+def fc_epsilon(sets, l1, rng):
+    """The distance from 0 to the boundary of P: the least radial value. From each start,
+    the ray is turned to the normal of the hyperplane supporting P where it leaves it, until
+    it stays (a facet met at the foot of its normal: a local minimum of the distance); the
+    least over many starts."""
+    starts = np.concatenate([np.eye(6), -np.eye(6), rng.normal(size=(24, 6))])
+    best = np.inf
+    for u in starts / np.linalg.norm(starts, axis=1, keepdims=True):
+        for _ in range(30):
+            t, y = fc_radial(sets, u, l1)
+            best = min(best, t)
+            turned = y / np.linalg.norm(y)
+            if np.linalg.norm(turned - u) < 1e-12:
+                break
+            u = turned
+    return best
+
+
+@pytest.mark.parametrize("m, seed, gws", [(2, 61, "l1"), (3, 62, "l1"), (4, 63, "l1"), (2, 64, "linf")])
+def test_ferrari_canny_against_lp(m, seed, gws):
+    rng = np.random.default_rng(seed)
+    p, n, e, c = random_grasp(rng, m)
+    t1 = np.tile([0.3, 0.5, 0.7], (m, 1))
+    rho = 0.04
+    eps = ferrari_canny(p, n, t1, e, mu=MU, center=c, torque_length=rho, edges=8, soft_samples=12, gws=gws)
+    sets = fc_primitives(p, n, t1, e, c, rho, 8, 12)
+    assert eps > 0.0
+    assert eps == pytest.approx(fc_epsilon(sets, gws == "l1", rng), rel=1e-9)
+    # no direction leaves P closer than epsilon
+    for u in rng.normal(size=(20, 6)):
+        assert fc_radial(sets, u / np.linalg.norm(u), gws == "l1")[0] >= eps * (1 - 1e-9)
+
+
 def test_ferrari_canny():
     p, n, e = opposed()
     t1 = np.array([[0.0, 1.0, 0.0], [0.0, 1.0, 0.0]])
@@ -438,4 +517,28 @@ def test_near_symmetric_valley_is_reported_without_refining():
     assert rel_err(q.q, 12.714973936364522) < 1e-10
     assert 0.0 < q.q_lower < q.q_upper == q.q
     assert "near-symmetric" in q.reason
+    assert q.reason_code == Reason.NEAR_SYMMETRIC
     assert np.linalg.norm(q.worst_gravity) == pytest.approx(1.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("gws", ["linf", "l1"])
+def test_unverified_optimum_is_reported(gws, monkeypatch):
+    # with no exact optimum verified (the polish made to find none), q is the best support
+    # value found: still an upper bound of Q, the bracket still holds it, and the code says why
+    rng = np.random.default_rng(71)
+    p, n, e, c = random_grasp(rng, 3)
+    exact = grasp_quality(p, n, e, mu=MU, f_max=FMAX, center=c, gws=gws)
+    monkeypatch.setattr(search, "polish", lambda gr, W, eps, *args, **kwargs: [None] * len(W))
+    q = grasp_quality(p, n, e, mu=MU, f_max=FMAX, center=c, gws=gws)
+    assert q.reason_code == Reason.UNVERIFIED_OPTIMUM and q.reason and "," not in q.reason
+    assert q.q_lower <= exact.q * (1 + REL) and q.q_upper >= exact.q * (1 - REL)
+    assert q.q_lower < q.q_upper * (1 - 1e-6)
+
+
+def test_tol_one_leaves_the_bracket_unrefined():
+    rng = np.random.default_rng(72)
+    p, n, e, c = random_grasp(rng, 3)
+    exact = grasp_quality(p, n, e, mu=MU, f_max=FMAX, center=c)
+    q = grasp_quality(p, n, e, mu=MU, f_max=FMAX, center=c, tol=1.0)
+    assert q.q_lower <= exact.q * (1 + REL) and q.q_upper >= exact.q * (1 - REL)
+    assert (q.reason_code == Reason.BRACKET_NOT_REFINED) == (q.q_lower < q.q_upper * (1 - 1e-6))

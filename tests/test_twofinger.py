@@ -1,32 +1,42 @@
-"""Tests of the two-finger method: radial.py (the closed-form radial function), tiling.py
-(the certified bound) and twofinger.py.
+"""Tests of the two-finger method (softgrasp_cli.quality.twofinger): radial.py (the
+closed-form radial function), tiling.py (the certified bound) and search.py, and of the
+dispatch's fall-backs from it to the general solver.
 
 Expected values come from elsewhere: the closed-form profile of two opposed pads (derived in
-test_quality.py), linear programs over sampled friction ellipsoids, numpy's polynomial roots,
-brute-force sampling of triangles, and the general solver of softgrasp_cli.quality (a
-separate method: smoothed dual search and exact KKT polish, with its own certified bracket).
+test_quality.py), a second-order cone solver (Clarabel) on the radial problem written here,
+numpy's polynomial roots, brute-force sampling of triangles, and the general solver of
+softgrasp_cli.quality.general (a separate method: smoothed dual search and exact KKT polish,
+with its own certified bracket).
 """
 
+from types import SimpleNamespace
+
+import clarabel
 import numpy as np
 import pytest
+from scipy import sparse
 
-import softgrasp_cli.quality.general as general
+from softgrasp_cli import checks
+from softgrasp_cli.quality import general, grasp_quality, max_weight
 from softgrasp_cli.quality.twofinger import radial, tiling
 from softgrasp_cli.quality.twofinger import search as twofinger
-from test_quality import FMAX, MU, brute_generators, brute_radial, fibonacci, opposed, random_grasp
+from softgrasp_cli.reasons import Reason
+from test_quality import FMAX, MU, fibonacci, opposed, random_grasp
 
 
 def radial_at(p, n, e, c, U, l1=False):
     pair = radial.make_pair(p, n, e, c, MU, FMAX, l1)
-    rho, x, valid = radial.radial(pair, np.atleast_2d(U))
+    rho, x, valid = radial.radial_values(pair, np.atleast_2d(U))
     assert valid.all()
     return rho, x, pair
 
 
-def general_quality(p, n, e, c, l1=False):
-    """The general solver, bypassing the two-finger dispatch of grasp_quality."""
-    gr = general._make_grasp(p, n, general._default_t1(n), e, c, MU, FMAX, l1)
-    return general._quality(gr, 1e-6)
+def general_quality(p, n, e, c, l1=False, tol=1e-6):
+    """The general solver, bypassing the two-finger dispatch of grasp_quality (the normals
+    normalised as grasp_quality's checks do, to the last bit)."""
+    n = n / np.linalg.norm(n, axis=-1)[..., None]
+    q, q_lower, q_upper, u, reason = general.solve(p, n, e, c, MU, FMAX, l1, tol)
+    return SimpleNamespace(q=q, q_lower=q_lower, q_upper=q_upper, u=u, reason=reason)
 
 
 # ------------------------------------------------------------------------- radial function
@@ -48,20 +58,60 @@ def test_radial_of_opposed_pads_matches_the_profile(theta_deg):
     assert rho[0] == pytest.approx(expected, rel=1e-12)
 
 
+def socp_radial(p, n, e, c, u, l1):
+    """max{t : t u in W_int} by Clarabel, from the definitions (docs/quality.md).
+
+    Unknowns ``(t, (f_n, a, b, w) per finger)``: finger i applies ``f_n n + a t1 + b t2`` and
+    the torsion ``e_n w`` about n, inside the cone ``|(a, b, w)| <= mu f_n`` (the soft-finger
+    ellipsoid), with ``f_n <= f_max`` each (linf) or in total (l1); the net force is ``t u``
+    and the net moment about c is zero.
+    """
+    m = len(p)
+    size = np.abs(p - c).max()
+    nv = 1 + 4 * m
+    eq = np.zeros((6, nv))
+    eq[:3, 0] = -u
+    soc, ub = [], []
+    for i in range(m):
+        t1 = np.cross(n[i], [0.3, 0.5, 0.7])
+        t1 /= np.linalg.norm(t1)
+        cols = np.stack([n[i], t1, np.cross(n[i], t1)], axis=1)  # f = cols @ (f_n, a, b)
+        k = 1 + 4 * i
+        eq[:3, k:k + 3] = cols
+        eq[3:, k:k + 3] = np.cross(p[i] - c, cols.T).T / size
+        eq[3:, k + 3] = e[i] * n[i] / size
+        cone = np.zeros((4, nv))
+        cone[0, k] = -MU
+        cone[1:, k + 1:k + 4] = -np.eye(3)
+        soc.append(cone)
+        row = np.zeros(nv)
+        row[k] = 1.0
+        ub.append(row)
+    ub = [sum(ub)] if l1 else ub
+    A = sparse.csc_matrix(np.concatenate([eq, np.array(ub)] + soc))
+    b = np.concatenate([np.zeros(6), np.full(len(ub), FMAX), np.zeros(4 * m)])
+    cones = [clarabel.ZeroConeT(6), clarabel.NonnegativeConeT(len(ub))] + [clarabel.SecondOrderConeT(4)] * m
+    q = np.zeros(nv)
+    q[0] = -1.0
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-10
+    sol = clarabel.DefaultSolver(sparse.csc_matrix((nv, nv)), q, A, b, cones, settings).solve()
+    assert str(sol.status) == "Solved"
+    return sol.x[0]
+
+
 @pytest.mark.parametrize("gws", ["linf", "l1"])
 @pytest.mark.parametrize("seed", [21, 22, 23])
-def test_radial_against_lp_over_sampled_ellipsoids(gws, seed):
-    # an LP over points of the friction ellipsoids is an inner approximation: never above
-    # the exact radial value, and within 3 % of it with 960 samples per finger
+def test_radial_against_a_cone_solver(gws, seed):
+    # the radial problem is a second-order cone program: Clarabel solves it from the
+    # definitions, to 1e-7 of the closed form
     rng = np.random.default_rng(seed)
     p, n, e, c = random_grasp(rng, 2)
-    gen = brute_generators(p, n, e, c, 960)
-    dirs = fibonacci(6)
+    dirs = fibonacci(8)
     rho, _, _ = radial_at(p, n, e, c, dirs, gws == "l1")
     for d, r in zip(dirs, rho):
-        lp = brute_radial(gen, 2, d, gws == "l1")
-        assert lp <= r * (1 + 1e-9)
-        assert lp >= r * (1 - 0.03)
+        assert r == pytest.approx(socp_radial(p, n, e, c, d, gws == "l1"), rel=1e-7)
 
 
 @pytest.mark.parametrize("gws", ["linf", "l1"])
@@ -69,11 +119,10 @@ def test_radial_matches_the_general_solvers_max_weight(gws):
     # the general solver's radial function (smoothed dual, then exact KKT polish)
     rng = np.random.default_rng(31)
     p, n, e, c = random_grasp(rng, 2)
-    gr = general._make_grasp(p, n, general._default_t1(n), e, c, MU, FMAX, gws == "l1")
     dirs = fibonacci(12)
     rho, _, _ = radial_at(p, n, e, c, dirs, gws == "l1")
     for d, r in zip(dirs, rho):
-        assert r == pytest.approx(general._radial(gr, d), rel=1e-8)
+        assert r == pytest.approx(general.radial_value(p, n, e, c, MU, FMAX, gws == "l1", d), rel=1e-8)
 
 
 def test_radial_optimum_satisfies_kkt_and_a_scaled_point_does_not():
@@ -108,7 +157,7 @@ def spherical_area(V, F):
 
 
 def test_refined_triangulation_still_tiles_the_sphere():
-    mesh = tiling.Mesh(tiling.START_V, tiling.START_F)
+    mesh = tiling.SphereTiling(tiling.START_V, tiling.START_F)
     rng = np.random.default_rng(34)
     for _ in range(4):  # split random subsets, leaving T-junctions
         sel = rng.random(len(mesh.F)) < 0.3
@@ -225,3 +274,61 @@ def test_thin_cones_and_tilted_pads_against_the_general_solver():
         assert ref.q_lower <= q_upper * (1 + 1e-8)
         if reason is None and ref.reason is None:
             assert q == pytest.approx(ref.q, rel=1e-6)
+
+
+# ----------------------------------------------------------------- fall-backs to the general solver
+
+
+def same_result(got, ref):
+    """grasp_quality's record against the general solver's (q, q_lower, q_upper, u, reason)."""
+    assert (got.q, got.q_lower, got.q_upper) == (ref.q, ref.q_lower, ref.q_upper)
+    assert np.array_equal(got.worst_gravity, -ref.u)
+    assert got.reason_code == ref.reason
+    assert (got.reason is None) == (ref.reason is None)
+
+
+@pytest.mark.parametrize("gws", ["linf", "l1"])
+@pytest.mark.parametrize("e_point, code", [(0.0, None), (1e-9, Reason.UNVERIFIED_OPTIMUM)])
+def test_point_contact_goes_to_the_general_solver(gws, e_point, code):
+    # a point contact (e_n = 0, or below MIN_E of the grasp's size: a cone too thin for the
+    # closed form) is left by the two-finger method; grasp_quality then gives exactly the
+    # general solver's answer and reason. With e_n = 0 its bracket closes; with e_n = 1e-9
+    # its conditions are too ill-conditioned to verify, and the code says so
+    rng = np.random.default_rng(51)
+    p, n, e, c = random_grasp(rng, 2)
+    e = np.array([e[0], e_point])
+    assert radial.make_pair(p, n, e, c, MU, FMAX, gws == "l1") is None
+    assert twofinger.solve(p, n, e, c, MU, FMAX, gws == "l1", 1e-6) is None
+    got = grasp_quality(p, n, e, mu=MU, f_max=FMAX, center=c, gws=gws)
+    ref = general_quality(p, n, e, c, gws == "l1")
+    same_result(got, ref)
+    assert got.reason_code == code
+    closed = got.q_upper - got.q_lower <= 1e-6 * got.q
+    assert closed == (code is None)
+    point = grasp_quality(p, n, np.array([e[0], 0.0]), mu=MU, f_max=FMAX, center=c, gws=gws)
+    assert got.q_upper >= point.q * (1 - 1e-9)  # torsion only adds (the bracket holds Q)
+    d = fibonacci(3)[1]
+    unit_n = n / np.linalg.norm(n, axis=-1)[..., None]
+    assert max_weight(d, p, n, e, mu=MU, f_max=FMAX, center=c, gws=gws) == general.radial_value(
+        p, unit_n, e, c, MU, FMAX, gws == "l1", -checks.unit(d, "direction"))
+
+
+@pytest.mark.parametrize("gws", ["linf", "l1"])
+def test_unverified_two_finger_optimum_goes_to_the_general_solver(gws, monkeypatch):
+    # the two-finger method certifies its optimum by the KKT conditions of the radial
+    # problem; where they do not verify, the grasp is the general solver's
+    rng = np.random.default_rng(52)
+    p, n, e, c = random_grasp(rng, 2)
+    fast = grasp_quality(p, n, e, mu=MU, f_max=FMAX, center=c, gws=gws)
+    monkeypatch.setattr(twofinger, "verify", lambda *args, **kwargs: False)
+    monkeypatch.setattr(radial, "verify", lambda *args, **kwargs: False)
+    assert twofinger.solve(p, n, e, c, MU, FMAX, gws == "l1", 1e-6) is None
+    got = grasp_quality(p, n, e, mu=MU, f_max=FMAX, center=c, gws=gws)
+    ref = general_quality(p, n, e, c, gws == "l1")
+    same_result(got, ref)
+    assert got.reason_code is None
+    assert got.q == pytest.approx(fast.q, rel=1e-6)  # the same Q by the other method
+    d = fibonacci(3)[1]  # and max_weight falls back too
+    unit_n = n / np.linalg.norm(n, axis=-1)[..., None]
+    assert max_weight(d, p, n, e, mu=MU, f_max=FMAX, center=c, gws=gws) == general.radial_value(
+        p, unit_n, e, c, MU, FMAX, gws == "l1", -checks.unit(d, "direction"))

@@ -1,4 +1,5 @@
-"""The radial function of two-finger W_int, in closed form for many directions at once.
+"""The radial function of two-finger W_int, in closed form for many directions at once
+(docs/quality.md, "Which method").
 
 With two fingers the zero-moment condition leaves, for a net force ``t u`` along a fixed
 direction ``u``, two unknowns (a squeeze ``s`` along the line of the contacts and a split
@@ -117,7 +118,7 @@ def _trig1_roots(P, Q, S):
     return np.stack([base + w, base - w], axis=-1)
 
 
-def radial(pr, U):
+def radial_values(pr, U):
     """Radial function of W_int along the unit rows of U (N, 3).
 
     Returns
@@ -131,10 +132,10 @@ def radial(pr, U):
         grasp's symmetry axis, for instance): rho is then only a lower bound.
     """
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        return _radial(pr, U)
+        return _radial_values(pr, U)
 
 
-def _radial(pr, U):
+def _radial_values(pr, U):
     N, mu = len(U), pr.mu
     Y = np.empty((N, 2, 4, 3))
     yt = (U @ pr.Yt_flat).reshape(N, 2, 4)  # the t-columns (u-dependent)
@@ -305,7 +306,7 @@ _FRICTION_ROWS[1:4, 0] = _FRICTION_ROWS[5:8, 1] = 1.0
 def weight_along(pr, a):
     """The radial function along the unit vector a (3,), N, or None where it is zero or does
     not verify."""
-    rho, x, valid = radial(pr, a[None])
+    rho, x, valid = radial_values(pr, a[None])
     if not valid[0] or rho[0] <= 0.0:  # a zero is left to the general solver to confirm
         return None
     return float(rho[0]) if verify(pr, a, x[0]) else None

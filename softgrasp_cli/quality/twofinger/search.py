@@ -1,5 +1,5 @@
 """Q of a two-finger grasp: the exact radial function (`radial`) over a certified tiling of
-the sphere of directions (`tiling`).
+the sphere of directions (`tiling`) (docs/quality.md, "Which method").
 
 ``Q = min rho`` over the sphere. `pair_quality` tiles the sphere by spherical triangles with
 radial points on their vertices: the least distance from 0 to a triangle is ``q_lower``, the
@@ -23,7 +23,8 @@ import numpy as np
 
 from . import tiling
 from ...frames import cross_rows, tangent_basis
-from .radial import make_pair, radial, verify
+from ...reasons import Reason
+from .radial import make_pair, radial_values, verify
 
 #: Predicted shrink of a triangle's shortfall per split (a quarter for a smooth surface; a
 #: little more, so that a round seldom leaves a few triangles for the next).
@@ -169,8 +170,8 @@ class _Basin:
         return np.where(w > np.cos(trust), val, np.nan)
 
 
-def _add_basins(basins, mesh, rho, span):
-    """Start a local search at each mesh vertex that is a local minimum within ``span`` of
+def _add_basins(basins, tiles, rho, span):
+    """Start a local search at each vertex of the tiling that is a local minimum within ``span`` of
     the lowest value and away from the searches under way (at most BASINS in all)."""
     if len(basins) >= BASINS:
         return
@@ -178,29 +179,29 @@ def _add_basins(basins, mesh, rho, span):
     if basins:
         C = np.array([b.centre for b in basins])
         reach = np.cos(np.maximum(BASIN_APART, 3.0 * np.array([b.radius for b in basins])))
-        cand = cand[((mesh.V[cand] @ C.T) <= reach).all(axis=1)]
+        cand = cand[((tiles.V[cand] @ C.T) <= reach).all(axis=1)]
     if not len(cand):
         return
-    # local minima of the mesh: no triangle holds a lower vertex
-    vals = rho[mesh.F]
+    # local minima of the tiling: no triangle holds a lower vertex
+    vals = rho[tiles.F]
     higher = np.zeros(len(rho), dtype=bool)
-    higher[mesh.F[vals > vals.min(axis=1, keepdims=True)]] = True
+    higher[tiles.F[vals > vals.min(axis=1, keepdims=True)]] = True
     cand = cand[~higher[cand]]
     for j in cand[np.argsort(rho[cand], kind="stable")]:
         if len(basins) >= BASINS:
             return
-        v = mesh.V[j]
+        v = tiles.V[j]
         if any(v @ b.centre > np.cos(max(BASIN_APART, 3.0 * b.radius)) for b in basins):
             continue
-        ring = np.unique(mesh.F[(mesh.F == j).any(axis=1)])
+        ring = np.unique(tiles.F[(tiles.F == j).any(axis=1)])
         b = _Basin(v)
-        b.fit_points(mesh.V[ring], rho[ring])
+        b.fit_points(tiles.V[ring], rho[ring])
         basins.append(b)
 
 
-def _split_short(mesh, rho, sel, dist, basins, q_pred, aim, budget):
+def _split_short(tiles, rho, sel, dist, basins, q_pred, aim, budget):
     """Children (k, 3) replacing the short triangles ``sel`` (distances ``dist``), new
-    midpoints appended to ``mesh.V``; None past ``budget`` directions.
+    midpoints appended to ``tiles.V``; None past ``budget`` directions.
 
     Each is split, and its children again while predicted short of ``q_pred (1 - aim)``
     (a little below the current q_upper, which still falls): a child falls short of its
@@ -213,15 +214,15 @@ def _split_short(mesh, rho, sel, dist, basins, q_pred, aim, budget):
     pred = rho
     out = []
     for _level in range(MAX_DEPTH):
-        if len(mesh.V) + 3 * len(sel) > budget:
+        if len(tiles.V) + 3 * len(sel) > budget:
             return None
-        child, mids, ends = mesh.split(sel)
+        child, mids, ends = tiles.split(sel)
         guess = 0.5 * (pred[ends[:, 0]] + pred[ends[:, 1]]) - MID_DIP * np.tile(sag, 3)
-        D = mesh.V[mids]
+        D = tiles.V[mids]
         for b in basins:
             m = b.predict(D)
             guess = np.where(np.isnan(m), guess, np.maximum(m, q_pred))
-        grown = np.empty(len(mesh.V))
+        grown = np.empty(len(tiles.V))
         grown[: len(pred)] = pred
         grown[mids] = guess
         pred = grown
@@ -232,7 +233,7 @@ def _split_short(mesh, rho, sel, dist, basins, q_pred, aim, budget):
         if not len(sel):
             break
     out.append(sel)
-    return None if len(mesh.V) > budget else np.concatenate(out)
+    return None if len(tiles.V) > budget else np.concatenate(out)
 
 
 def pair_quality(pr, tol, budget=None):
@@ -245,36 +246,36 @@ def pair_quality(pr, tol, budget=None):
     """
     budget = MAX_DIRECTIONS if budget is None else budget
     tol = BRACKET_SHARE * tol
-    mesh = tiling.Mesh(tiling.START_V, tiling.START_F)
-    rho, X, valid = radial(pr, mesh.V)
+    tiles = tiling.SphereTiling(tiling.START_V, tiling.START_F)
+    rho, X, valid = radial_values(pr, tiles.V)
     if not valid.all():
         return None
-    dist = tiling.triangle_distances(rho[:, None] * mesh.V, mesh.F)
+    dist = tiling.triangle_distances(rho[:, None] * tiles.V, tiles.F)
     k = int(np.argmin(rho))
-    best_u, best_rho, best_x = mesh.V[k], float(rho[k]), X[k]
+    best_u, best_rho, best_x = tiles.V[k], float(rho[k]), X[k]
     # local searches for the lowest minima ride along with the subdivision's batches: a
     # hexagon of directions around each estimate, refitted and shrunk each round (its
-    # points are not mesh vertices: they lower q_upper and give the quadratic models that
+    # points are not vertices of the tiling: they lower q_upper and give the quadratic models that
     # predict rho where the subdivision decides how deep to split)
     basins = []
-    _add_basins(basins, mesh, rho, BASIN_SPAN)
+    _add_basins(basins, tiles, rho, BASIN_SPAN)
     for _ in range(MAX_ROUNDS):
         if best_rho <= 0.0:  # zero is left to the general solver to confirm
             return None
         bad = dist < best_rho * (1.0 - tol)
         if not bad.any():
             break
-        F = mesh.F
+        F = tiles.F
         keep, keep_d = F[~bad], dist[~bad]
-        n_old = len(mesh.V)
-        new_tris = _split_short(mesh, rho, F[bad], dist[bad], basins, min([best_rho] + [b.low for b in basins]),
+        n_old = len(tiles.V)
+        new_tris = _split_short(tiles, rho, F[bad], dist[bad], basins, min([best_rho] + [b.low for b in basins]),
                                 SPLIT_AIM * tol, budget)
         if new_tris is None:
             return None
-        n_new = len(mesh.V) - n_old
+        n_new = len(tiles.V) - n_old
         live = [b for b in basins if b.radius > STENCIL_END]
-        U = np.concatenate([mesh.V[n_old:]] + [b.hexagon() for b in live])
-        r_all, X_all, valid = radial(pr, U)
+        U = np.concatenate([tiles.V[n_old:]] + [b.hexagon() for b in live])
+        r_all, X_all, valid = radial_values(pr, U)
         if not valid.all():
             return None
         rho, X = np.concatenate([rho, r_all[:n_new]]), np.concatenate([X, X_all[:n_new]])
@@ -283,9 +284,9 @@ def pair_quality(pr, tol, budget=None):
             best_u, best_rho, best_x = U[k], float(r_all[k]), X_all[k]
         for j, b in enumerate(live):
             b.fit_hexagon(r_all[n_new + 7 * j: n_new + 7 * j + 7])
-        mesh.F = np.concatenate([keep, new_tris])
-        dist = np.concatenate([keep_d, tiling.triangle_distances(rho[:, None] * mesh.V, new_tris)])
-        _add_basins(basins, mesh, rho, LATE_BASIN_SPAN)
+        tiles.F = np.concatenate([keep, new_tris])
+        dist = np.concatenate([keep_d, tiling.triangle_distances(rho[:, None] * tiles.V, new_tris)])
+        _add_basins(basins, tiles, rho, LATE_BASIN_SPAN)
     else:
         return None
     q_low = float(dist.min())
@@ -339,7 +340,7 @@ def _meridian(pr, axis, tol):
     b = tangent_basis(axis[None])[0, :, 0]
     edge = np.pi / MERIDIAN_START
     th = np.linspace(0.5 * edge, np.pi - 0.5 * edge, MERIDIAN_START)
-    rho, X, valid = radial(pr, np.cos(th)[:, None] * axis + np.sin(th)[:, None] * b)
+    rho, X, valid = radial_values(pr, np.cos(th)[:, None] * axis + np.sin(th)[:, None] * b)
     if not valid.all():
         return None
     for _ in range(MAX_ROUNDS):
@@ -360,7 +361,7 @@ def _meridian(pr, axis, tol):
         margin = np.maximum(vmin - q_up * (1.0 - SPLIT_AIM * tol), 0.25 * tol * q_up)
         depth = np.clip(np.ceil(np.log(np.maximum(sag / margin, 1.0)) / np.log(4.0)), 1, MAX_DEPTH).astype(int)
         new = np.concatenate([lo[j] + (hi[j] - lo[j]) * np.arange(1, 2 ** depth[j]) / 2 ** depth[j] for j in range(len(lo))])
-        r_new, X_new, valid = radial(pr, np.cos(new)[:, None] * axis + np.sin(new)[:, None] * b)
+        r_new, X_new, valid = radial_values(pr, np.cos(new)[:, None] * axis + np.sin(new)[:, None] * b)
         if not valid.all():
             return None
         order = np.argsort(np.concatenate([th, new]), kind="stable")
@@ -396,7 +397,7 @@ def valley_quality(pr, pr_sym, axis, tol):
                         for m in mins]).reshape(-1, 3)
     # the lower bound's tiling rides along
     n_band = len(U)
-    r_all, X_all, valid = radial(pr, np.concatenate([U, tiling.COARSE_V]))
+    r_all, X_all, valid = radial_values(pr, np.concatenate([U, tiling.COARSE_V]))
     if not valid.all():
         return None
     r_band, X_band, rho0 = r_all[:n_band], X_all[:n_band], r_all[n_band:]
@@ -417,7 +418,7 @@ def valley_quality(pr, pr_sym, axis, tol):
         ring = np.cos(ph)[:, None] * b1 + np.sin(ph)[:, None] * b2
         ts = t_c + step_t * np.arange(-2, 3)
         U = (np.cos(ts)[None, :, None] * axis + np.sin(ts)[None, :, None] * ring[:, None, :]).reshape(-1, 3)
-        r_z, X_z, valid = radial(pr, U)
+        r_z, X_z, valid = radial_values(pr, U)
         if not valid.all():
             return None
         k = int(np.argmin(r_z))
@@ -467,12 +468,8 @@ def _meridian_distances(th, rho):
     return np.sqrt((x * x).sum(1))
 
 
-NEAR_SYMMETRIC = ("minimisers nearly form a curve of directions (near-symmetric grasp): "
-                  "the lower bound was not refined")
-
-
 def solve(points, normals, e_n, center, mu, f_max, l1, tol):
-    """Q of two contacts: (q, q_lower, q_upper, u_best, reason), or None where this module
+    """Q of two contacts: (q, q_lower, q_upper, u_best, reason code), or None where this module
     does not apply or does not verify (the general solver then takes the grasp).
 
     Grasps that are bodies of revolution about a line through the centre of mass go to
@@ -498,4 +495,4 @@ def solve(points, normals, e_n, center, mu, f_max, l1, tol):
     if found is None:
         return None
     q, q_low, q_up, u = found
-    return q, q_low, q_up, u, (None if q_low >= q_up * (1.0 - tol) else NEAR_SYMMETRIC)
+    return q, q_low, q_up, u, (None if q_low >= q_up * (1.0 - tol) else Reason.NEAR_SYMMETRIC)

@@ -1,4 +1,5 @@
-"""Tilings of the sphere of directions by spherical triangles, and the bound they give.
+"""Tilings of the sphere of directions by spherical triangles, and the bound they give
+(docs/quality.md, "Which method").
 
 A triangle is refined by its edges' great-circle midpoints; an edge split once keeps its
 midpoint for the neighbour (T-junctions are allowed: the children of a triangle tile it,
@@ -46,7 +47,7 @@ def _segment_distances(A, B):
     return np.sqrt((x * x).sum(1))
 
 
-class Mesh:
+class SphereTiling:
     """A tiling of the sphere by spherical triangles, refined by edge midpoints.
 
     ``V`` (n, 3) unit directions, ``F`` (k, 3) triangles; an edge split once keeps its
@@ -97,10 +98,10 @@ def icosphere(level):
                   [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8],
                   [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]])
     v /= np.linalg.norm(v, axis=1, keepdims=True)
-    mesh = Mesh(v, f)
+    tiling = SphereTiling(v, f)
     for _ in range(level):
-        mesh.F = mesh.split(mesh.F)[0]
-    return mesh.V, mesh.F
+        tiling.F = tiling.split(tiling.F)[0]
+    return tiling.V, tiling.F
 
 
 def _generic_rotation():

@@ -1,0 +1,452 @@
+"""The general solver's certified lower bound ``q_lower``: points of ``W_int`` and the
+inradius of their hull, refined where it falls short (docs/quality.md, "The lower bound").
+
+Every point used is a set of finger forces inside the friction sets with zero net moment
+(to rounding), so its net force lies in ``W_int`` and the hull's inradius about 0 bounds Q
+from below. Around each verified local minimum: rings of points on the boundary piece of its
+structure, from a second-order expansion of the exact conditions (`Charts`), moved to zero
+net moment along their cones (`project`). The far field: the coarse map's smoothed
+maximisers, projected the same way. Facets too close get points above them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...frames import tangent_basis
+from ..hull import inradius
+from .dual import MOMENT_TOL, newton, smoothed_forces
+from .grasp import AT_BOUND, EYE3, IDLE, TINY, exact_value
+from .kkt import SOLVED, apply_changes, changes, conditions, layout, masks, newton_exact, primal_feasible
+from .search import EPS_COARSE, FAR_GTOL, LOW_SPAN, MINIMA_SPAN, valley
+
+#: Radii (relative to Q; the first is replaced by FIRST_RING sqrt(tol)) of the rings of
+#: CHART_PER_RING boundary points put around each minimum; rings farther out than the first
+#: are kept when beyond RING_GAP times it.
+CHART_RADII = (0.002, 0.006, 0.03, 0.1, 0.25, 0.5, 0.8)
+CHART_PER_RING = 8
+FIRST_RING = 2.0
+RING_GAP = 1.5
+#: At most this many verified minima (within MINIMA_SPAN of the best) get rings.
+CHART_MAX = 8
+#: Facets whose normal is within this angle (rad) of a minimiser's get a boundary point of
+#: its structure above their centroid; the others a support point.
+NEAR_ANGLE = 0.45
+#: Cap on the refinement rounds of the lower bound, and facets refined per round.
+MAX_BRACKET_ROUNDS = 4
+BAD_FACETS = 24
+#: Smoothing levels and Newton steps (each) of the support solves of the refinement.
+SUPPORT_LEVELS = (1e-2, 1e-3, 1e-4)
+SUPPORT_STEPS = 12
+#: Points nearer 0 than this share of q_upper are left out of the hull (`hull.inradius`):
+#: with the boundary points about the minima in, they are inside it.
+HULL_KEEP = 0.5
+#: The boundary expansion: central-difference step (relative to Q) of its second
+#: derivatives, and the relative cut-off of the pseudo-inverse of the Jacobian.
+DIFF_STEP = 1e-3
+PINV_RCOND = 1e-12
+#: Exact boundary points above facets: Newton steps, and finger-state changes, at most.
+CHART_STEPS = 5
+CHART_SWITCHES = 1
+#: `project`: least-norm steps at most, the net moment (relative to f_max) below which it
+#: stops, and the ridge (relative to the trace) of its normal equations.
+PROJECT_STEPS = 6
+PROJECT_DONE = 1e-13
+PROJECT_RIDGE = 1e-14
+
+
+def chart_points(gr, opts, dzs, switches=CHART_SWITCHES):
+    """Points of W_int on the boundary around exact minimisers, all solved together.
+
+    dzs[k] (j, 2): offsets of the net force from minimiser ``opts[k]``'s along a basis
+    (e1, e2) of the plane orthogonal to its u*. Each point solves the exact conditions with
+    those two coordinates prescribed (Newton's method from a first-order prediction), first
+    with the minimiser's finger states; where the finger forces leave their sets, the
+    offending finger moves to the neighbouring state (at most ``switches`` times). Points
+    still outside are dropped. Returns the points (j, 3) and, per minimiser, which offsets
+    gave one (bool arrays).
+    """
+    n = layout(gr.m)
+    sizes = [len(dz) for dz in dzs]
+    if not sum(sizes):
+        return np.zeros((0, 3)), [np.zeros(0, dtype=bool) for _ in dzs]
+    Ws = np.array([o.W for o in opts])
+    B = tangent_basis(Ws[:, :3])
+    e1, e2 = B[:, :, 0], B[:, :, 1]
+    Xc = np.array([o.X for o in opts])
+    kind = np.array([o.kind for o in opts])
+    stick = np.array([o.stick for o in opts])
+    z0 = np.array([[o.point @ e1[k], o.point @ e2[k]] for k, o in enumerate(opts)])
+    _, J, _, _ = conditions(gr, kind, stick, "chart", Xc, (e1, e2, z0))
+    E = np.zeros((n, 2))
+    E[1, 0] = E[2, 1] = 1.0
+    sens = np.linalg.pinv(J, rcond=PINV_RCOND) @ E  # dX / dzeta, (k, n, 2)
+    own = np.repeat(np.arange(len(opts)), sizes)
+    dz = np.concatenate(dzs)
+    X0 = Xc[own] + (sens[own] @ dz[..., None])[..., 0]
+    X0[:, 6] = Xc[own, 6]
+    zeta = z0[own] + dz
+    idx = np.arange(len(dz))
+    kind, stick = kind[own], stick[own]
+    E1, E2 = e1[own], e2[own]
+    out, done = [], np.zeros(len(dz), dtype=bool)
+    for rnd in range(switches + 1):
+        Xs, res, wr, fns, _ = newton_exact(gr, kind, stick, "chart", X0, (E1[idx], E2[idx], zeta[idx]), max_iter=CHART_STEPS)
+        conv = res < SOLVED
+        ok = conv & primal_feasible(gr, kind, stick, Xs, fns)
+        out.append(wr[ok, :3])
+        done[idx[ok]] = True
+        if rnd == switches:
+            break
+        bad = np.flatnonzero(conv & ~ok)
+        if not len(bad):
+            break
+        finger, nk, ns = changes(gr, kind[bad], stick[bad], Xs[bad], fns[bad], primal_only=True)
+        r, kind, stick, X0 = apply_changes(gr, kind[bad], stick[bad], Xs[bad], fns[bad], finger, nk, ns)
+        X0[:, 6] = Xs[bad[r], 6]
+        idx = idx[bad[r]]
+        if not len(idx):
+            break
+    return np.concatenate(out), np.split(done, np.cumsum(sizes)[:-1])
+
+
+def project(gr, fn, fr, slide, fix_fn, iters=PROJECT_STEPS):
+    """Finger forces moved to zero net moment (to rounding) inside their sets: points of W_int.
+
+    fn (K, m) normal forces, fr (K, m, 3) friction vectors (the coordinates of G's rows
+    1-3); ``slide`` (K, m): on the cone (``|fr| = mu fn``; moved along it, so it stays on it),
+    else inside (moved freely, and put on the cone where it would leave it); ``fix_fn``
+    (K, m): normal force held. Least-norm steps on the three moment equations, normal forces
+    clipped to their bounds (l1: all scaled down to the budget at the end). Returns the net
+    forces (K, 3) and which rows reached zero moment (K,) bool.
+    """
+    K, m, mu, f_max = len(fn), gr.m, gr.mu, gr.f_max
+    mask = (~gr.pin_w).astype(float)[None]  # (1, m, 3)
+    A0 = gr.G[:, 0, 3:]  # (m, 3): moment per unit fn
+    A1 = gr.G[:, 1:, 3:]  # (m, 3, 3): per unit friction component (rows)
+    A1m = A1 * mask[0][:, :, None]
+    fn = np.maximum(fn, 0.0)
+    if not gr.l1:
+        fn = np.minimum(fn, f_max)
+    fr = fr * mask
+    nfr = np.sqrt((fr * fr).sum(2))
+    out = nfr > mu * fn
+    fr = np.where(out[..., None], (mu * fn / np.maximum(nfr, TINY))[..., None] * fr, fr)
+    slide = (slide | out) & (fn > 0)
+    fix_fn = fix_fn | (fn <= 0)
+    y = np.empty((K, m, 4))
+    for it in range(iters + 1):
+        y[..., 0] = fn
+        y[..., 1:] = fr
+        M = (y.reshape(K, 4 * m) @ gr.Gf)[:, 3:]
+        res = np.abs(M).max(axis=1) / f_max
+        if it == iters or not (res > PROJECT_DONE).any():
+            break
+        live = fn > 0
+        sl = slide & live
+        om = fr / np.maximum(mu * fn, TINY)[..., None]
+        Tb = tangent_basis(np.where(slide[..., None], om, _ANY_AXIS).reshape(-1, 3)).reshape(K, m, 3, 2) * mask[..., None]
+        # knob rows (K, m, 4, 3), their moments: normal force (along the cone when sliding),
+        # then two tangents (sliding) or the three friction components (sticking)
+        Dt = np.empty((K, m, 4, 3))
+        c0 = A0 + mu * (om[:, :, None, :] @ A1)[:, :, 0, :]
+        Dt[:, :, 0, :] = np.where(slide[..., None], c0, A0) * (live & ~fix_fn)[..., None]
+        Dt[:, :, 1:, :] = A1m * (live & ~slide)[..., None, None]
+        Dt[:, :, 1:3, :] += (np.swapaxes(Tb, 2, 3) @ A1) * sl[..., None, None]
+        Dt = Dt.reshape(K, 4 * m, 3)
+        N = np.swapaxes(Dt, 1, 2) @ Dt
+        N += (PROJECT_RIDGE * (N[:, 0, 0] + N[:, 1, 1] + N[:, 2, 2]) + TINY)[:, None, None] * EYE3
+        step = -(Dt @ np.linalg.solve(N, M[..., None]))[..., 0].reshape(K, m, 4)
+        fn_new = fn + step[..., 0]
+        if not gr.l1:
+            fix_fn = fix_fn | (fn_new >= f_max)
+            fn_new = np.minimum(fn_new, f_max)
+        fix_fn = fix_fn | (fn_new <= 0)
+        fn_new = np.maximum(fn_new, 0.0)
+        # sliding: a step along the cone's tangent plane, back onto the unit circle/sphere
+        om_new = om * (mu * fn)[..., None] + (Tb @ step[..., 1:3, None])[..., 0]
+        om_new = om_new / np.maximum(np.sqrt((om_new * om_new).sum(2)), TINY)[..., None]
+        fr_slide = (mu * fn_new)[..., None] * om_new
+        fr_stick = fr + step[..., 1:] * mask
+        nst = np.sqrt((fr_stick * fr_stick).sum(2))
+        hit = ~slide & (nst > mu * fn_new)
+        fr_stick = np.where(hit[..., None], (mu * fn_new / np.maximum(nst, TINY))[..., None] * fr_stick, fr_stick)
+        fr = np.where(slide[..., None], fr_slide, fr_stick)
+        slide = (slide | hit) & (fn_new > 0)
+        fn = fn_new
+        fr = np.where((fn > 0)[..., None], fr, 0.0)
+    scale = np.minimum(1.0, f_max / np.maximum(fn.sum(1), TINY)) if gr.l1 else np.ones(K)
+    F = (y.reshape(K, 4 * m) @ gr.Gf)[:, :3] * scale[:, None]
+    ok = np.isfinite(res) & (res * scale <= MOMENT_TOL) & np.all(np.isfinite(F), axis=1)
+    return F, ok
+
+
+#: The tangent basis of a sticking finger's friction vector is not used: any unit axis.
+_ANY_AXIS = np.array([0.0, 0.0, 1.0])
+
+
+class Charts:
+    """Second-order models of the boundary pieces around exact minimisers.
+
+    For minimiser ``opts[k]`` the exact conditions with the net force's coordinates along a
+    basis (e1, e2) of the plane orthogonal to its u* prescribed (mode "chart") define the
+    boundary piece of its structure; its unknowns X are expanded to second order in the
+    offsets ``dz`` of those coordinates (first derivatives from the Jacobian, second ones
+    from central differences of the residual). `points` reads the finger forces off the
+    expansion (on the cone for sliding fingers) and moves them to zero net moment
+    (`project`): points of W_int on or just inside the boundary, without a solve per point.
+    """
+
+    def __init__(self, gr):
+        self.gr, self.opts = gr, []
+        n = layout(gr.m)
+        self.Xc, self.V, self.X2 = np.zeros((0, n)), np.zeros((0, n, 2)), np.zeros((0, n, 3))
+        self.E1, self.E2 = np.zeros((0, 3)), np.zeros((0, 3))
+
+    def add(self, opts):
+        """Expand the boundary pieces at the minimisers opts (list of `Optimum`); returns
+        their indices."""
+        gr, n = self.gr, layout(self.gr.m)
+        k = len(opts)
+        Xc = np.array([o.X for o in opts])
+        kind = np.array([o.kind for o in opts])
+        stick = np.array([o.stick for o in opts])
+        B = tangent_basis(Xc[:, :3])
+        e1, e2 = B[:, :, 0], B[:, :, 1]
+        F0 = np.array([o.point for o in opts])
+        z0 = np.stack([(F0 * e1).sum(1), (F0 * e2).sum(1)], axis=1)
+        R0, J, _, _ = conditions(gr, kind, stick, "chart", Xc, (e1, e2, z0))
+        P = np.linalg.pinv(J, rcond=PINV_RCOND)
+        V = P[:, :, 1:3]  # dX / dzeta (k, n, 2)
+        h = DIFF_STEP * np.array([o.value for o in opts])
+        dirs = np.stack([V[:, :, 0], V[:, :, 1], V[:, :, 0] + V[:, :, 1]], axis=1)  # (k, 3, n)
+        Xp = np.concatenate([Xc[:, None] + h[:, None, None] * dirs, Xc[:, None] - h[:, None, None] * dirs], axis=1)
+        rep = np.repeat(np.arange(k), 6)
+        Rp, _, _, _ = conditions(gr, kind[rep], stick[rep], "chart", Xp.reshape(-1, n), (e1[rep], e2[rep], z0[rep]))
+        Rp = Rp.reshape(k, 2, 3, n)
+        D2 = (Rp[:, 0] + Rp[:, 1] - 2.0 * R0[:, None]) / (h * h)[:, None, None]  # (k, 3, n)
+        D2 = np.stack([D2[:, 0], 0.5 * (D2[:, 2] - D2[:, 0] - D2[:, 1]), D2[:, 1]], axis=2)  # (k, n, 3)
+        self.opts += list(opts)
+        self.Xc = np.concatenate([self.Xc, Xc])
+        self.V = np.concatenate([self.V, V])
+        self.X2 = np.concatenate([self.X2, -(P @ D2)])  # second derivatives: (00, 01, 11)
+        self.E1, self.E2 = np.concatenate([self.E1, e1]), np.concatenate([self.E2, e2])
+        return list(range(len(self.opts) - k, len(self.opts)))
+
+    def flatness(self, i):
+        """``min |1 - value * kappa|`` over the principal curvatures ``kappa`` of the boundary
+        piece at minimiser ``i`` (the Gauss map's derivative ``du / dzeta`` of the expansion,
+        in the basis (e1, e2)): near 0 where h is nearly constant along a tangent direction,
+        and that direction (3,) (unit, orthogonal to u*)."""
+        B = np.stack([self.E1[i], self.E2[i]], axis=1)
+        S = B.T @ self.V[i, :3, :]
+        if not np.all(np.isfinite(S)):
+            return np.inf, B[:, 0]
+        kap, vec = np.linalg.eigh(0.5 * (S + S.T))
+        flat = np.abs(1.0 - self.opts[i].value * kap)
+        j = int(np.argmin(flat))
+        return float(flat[j]), B @ vec[:, j]
+
+    def forces(self, idx, dzs):
+        """The finger forces read off the expansion for offsets dzs[i] (j_i, 2) around
+        minimisers ``idx[i]``, before `project`: (fn, fr, slide, fix_fn, ok_in, sizes)."""
+        gr, m = self.gr, self.gr.m
+        sizes = [len(dz) for dz in dzs]
+        own = np.repeat(np.asarray(idx, dtype=int), sizes)
+        dz = np.concatenate(dzs)
+        quad = np.stack([dz[:, 0] ** 2, 2.0 * dz[:, 0] * dz[:, 1], dz[:, 1] ** 2], axis=1)
+        X = self.Xc[own] + (self.V[own] @ dz[..., None])[..., 0] + 0.5 * (self.X2[own] @ quad[..., None])[..., 0]
+        kd = np.array([self.opts[i].kind for i in idx])[np.repeat(np.arange(len(idx)), sizes)]
+        sk = np.array([self.opts[i].stick for i in idx])[np.repeat(np.arange(len(idx)), sizes)]
+        stk, _, _ = masks(gr, kd, sk)
+        K = len(X)
+        C = (X[:, :6] @ gr.Gt).reshape(K, m, 4)
+        z = C[..., 1:]
+        nz = np.maximum(np.sqrt((z * z).sum(2)), TINY)
+        live = kd != IDLE
+        fn = np.where(live, X[:, 8 : 8 + m] * (gr.f_max if gr.l1 else 1.0), 0.0)
+        slide = live & ~stk
+        fr = np.where(slide[..., None], (gr.mu * fn / nz)[..., None] * z, X[:, 8 + m :].reshape(K, m, 3))
+        ok_in = np.all(np.isfinite(X), axis=1) & np.all(fn >= 0, axis=1)
+        return fn, fr, slide, kd == AT_BOUND, ok_in, sizes
+
+    def points(self, idx, dzs):
+        """Points (j, 3) for offsets dzs[i] (j_i, 2) around minimisers ``idx[i]``, and which
+        offsets gave one (bool arrays)."""
+        sizes = [len(dz) for dz in dzs]
+        if not sum(sizes):
+            return np.zeros((0, 3)), [np.zeros(0, dtype=bool) for _ in dzs]
+        fn, fr, slide, fix_fn, ok_in, sizes = self.forces(idx, dzs)
+        F, ok = project(self.gr, fn, fr, slide, fix_fn)
+        ok &= ok_in
+        return F[ok], np.split(ok, np.cumsum(sizes)[:-1])
+
+
+class ProjectBatch:
+    """Sets of finger forces collected for one `project` call: `add` returns a
+    slot standing for the set's points, `resolve` replaces the slots of a list by them."""
+
+    def __init__(self, gr):
+        self.gr, self.sets = gr, []
+
+    def add(self, fn, fr, slide=None, fix_fn=None, ok_in=None):
+        z = np.zeros(fn.shape, dtype=bool)
+        self.sets.append((fn, fr, z if slide is None else slide, z if fix_fn is None else fix_fn,
+                          np.ones(len(fn), dtype=bool) if ok_in is None else ok_in))
+        return _Slot(len(self.sets) - 1)
+
+    def resolve(self, items):
+        if not self.sets:
+            return list(items)
+        cat = [np.concatenate([t[k] for t in self.sets]) for k in range(5)]
+        F, ok = project(self.gr, *cat[:4])
+        ok &= cat[4]
+        cuts = np.cumsum([len(t[0]) for t in self.sets])[:-1]
+        parts = [f[o] for f, o in zip(np.split(F, cuts), np.split(ok, cuts))]
+        return [parts[x.k] if isinstance(x, _Slot) else x for x in items]
+
+
+@dataclass(frozen=True, slots=True)
+class _Slot:
+    """The place of the k-th set of a `ProjectBatch` in a list of points."""
+
+    k: int
+
+
+def _rings(radii, per_ring):
+    """(len(radii) * per_ring, 2) points on concentric circles, alternate rings rotated."""
+    out = []
+    for k, r in enumerate(radii):
+        ang = 2 * np.pi * (np.arange(per_ring) + 0.5 * (k % 2)) / per_ring
+        out.append(r * np.stack([np.cos(ang), np.sin(ang)], axis=1))
+    return np.concatenate(out)
+
+
+def support_forces(gr, dirs, duals):
+    """Finger forces near the support points of unit directions dirs (k, 3), and upper bounds.
+
+    Smoothed solves through SUPPORT_LEVELS warm-started from the nearest known dual points
+    ``duals`` (n, 6); their finger forces, moved to zero net moment by `project`, lie within
+    about ``SUPPORT_LEVELS[-1] * f_max`` per finger of the boundary. Returns the forces
+    (fn (k, m), fr (k, m, 3)), the exact support values (k,) (upper bounds of Q) and the dual
+    points (k, 6).
+    """
+    lam0 = duals[np.argmax(duals[:, :3] @ dirs.T, axis=0), 3:]
+    W = np.concatenate([dirs, lam0], axis=1)
+    for eps in SUPPORT_LEVELS:
+        W, _, _ = newton(gr, W, eps, "lam", max_iter=SUPPORT_STEPS, gtol=FAR_GTOL)
+    return smoothed_forces(gr, W, SUPPORT_LEVELS[-1]), exact_value(gr, W), W
+
+
+def _ring_offsets(o, best, tol):
+    """Offsets (j, 2) of the rings around minimiser o: the first at ``FIRST_RING sqrt(s + tol) q``,
+    ``s`` its excess over the best value (a higher minimum needs no fine rings), then the
+    CHART_RADII rings farther out."""
+    slack = max(o.value / best - 1.0, 0.0)
+    r0 = FIRST_RING * np.sqrt(slack + tol)
+    radii = [r0] + [r for r in CHART_RADII[1:] if r > RING_GAP * r0]
+    return _rings(o.value * np.array(radii), CHART_PER_RING)
+
+
+def lower_bound(gr, S, tol):
+    """q_lower: the inradius of the hull of the points of W_int, refined where it falls short.
+
+    The points: those met in the search, the coarse map converged (far field), and rings of
+    boundary points around every verified local minimum within MINIMA_SPAN of the best
+    (`Charts`). Then, up to MAX_BRACKET_ROUNDS times, for the facets closer than
+    ``q_upper * (1 - tol)``: near a ringed minimum, the boundary point above the facet's
+    centroid (solved exactly, `chart_points`); elsewhere points near the support points in
+    the facets' normal directions, and where those come within MINIMA_SPAN of the best value
+    away from the known minima (LOW_SPAN near them), a local search there (a minimum found
+    gets its own rings; a better one lowers q). Returns q_lower, whether every ringed
+    minimum is isolated, and whether a valley was searched (`search.valley`).
+    """
+    charts = Charts(gr)
+    ringed = []
+
+    def ring_new(batch=None):
+        new = [o for o in sorted(S.optima, key=lambda o: o.value)
+               if o.value <= S.best_val * (1 + MINIMA_SPAN) and not any(o is c for c in ringed)][: CHART_MAX - len(ringed)]
+        if not new:
+            return []
+        idx = charts.add(new)
+        ringed.extend(new)
+        dzs = [_ring_offsets(o, S.best_val, tol) for o in new]
+        if batch is None:
+            return [charts.points(idx, dzs)[0]]
+        if not sum(len(dz) for dz in dzs):
+            return []
+        fn, fr, slide, fix_fn, ok_in, _ = charts.forces(idx, dzs)
+        return [batch.add(fn, fr, slide, fix_fn, ok_in)]
+
+    # the far field and the first rings: their finger forces projected together (one batch)
+    fn, fr = smoothed_forces(gr, S.coarse, EPS_COARSE)
+    slide, fix_fn = np.zeros(fn.shape, dtype=bool), np.zeros(fn.shape, dtype=bool)
+    ok_in = np.ones(len(fn), dtype=bool)
+    first = [o for o in sorted(S.optima, key=lambda o: o.value) if o.value <= S.best_val * (1 + MINIMA_SPAN)][:CHART_MAX]
+    if first:
+        idx = charts.add(first)
+        ringed.extend(first)
+        dzs = [_ring_offsets(o, S.best_val, tol) for o in first]
+        if sum(len(dz) for dz in dzs):
+            cf = charts.forces(idx, dzs)
+            fn, fr = np.concatenate([fn, cf[0]]), np.concatenate([fr, cf[1]])
+            slide, fix_fn = np.concatenate([slide, cf[2]]), np.concatenate([fix_fn, cf[3]])
+            ok_in = np.concatenate([ok_in, cf[4]])
+    F, ok = project(gr, fn, fr, slide, fix_fn)
+    pts = np.concatenate(S.points + [F[ok & ok_in]])
+    q_lower, normals, dist, centroids = inradius(pts, HULL_KEEP * S.best_val)
+    isolated = all(o.isolated for o in ringed)
+    in_valley = False
+    for _ in range(MAX_BRACKET_ROUNDS if isolated else 0):
+        target = S.best_val * (1 - tol)
+        if normals is None or q_lower >= target:
+            break
+        n_pts = len(S.points)
+        if valley(gr, S, charts):  # its minima found and ringed; the hull would need hundreds of points
+            in_valley = True
+            pts = np.concatenate([pts] + S.points[n_pts:] + ring_new())
+            q_lower = inradius(pts, HULL_KEEP * S.best_val)[0]
+            isolated = all(o.isolated for o in ringed)
+            break
+        bad = np.argsort(dist)[:BAD_FACETS]
+        bad = bad[dist[bad] < target]
+        new, far = [], np.ones(len(bad), dtype=bool)
+        near_idx, near_dz, near_sel = [], [], []
+        for j, o in enumerate(ringed):
+            near = far & ((normals[bad] @ o.W[:3]) > np.cos(NEAR_ANGLE))
+            if np.any(near):
+                B = tangent_basis(o.W[None, :3])[0]
+                near_idx.append(j)
+                near_dz.append((centroids[bad[near]] - o.point) @ B)
+                near_sel.append(np.flatnonzero(near))
+                far[near] = False
+        if near_idx:  # exact boundary points (the expansion is what left these facets short)
+            cp, dones = chart_points(gr, [ringed[j] for j in near_idx], near_dz)
+            new.append(cp)
+            for sel, dn in zip(near_sel, dones):
+                far[sel[~dn]] = True
+        batch = ProjectBatch(gr)  # the finger forces of this round, projected together
+        if np.any(far):
+            dirs = normals[bad[far]]
+            (fn, fr), values, Ws = support_forces(gr, dirs, np.concatenate(S.duals))
+            new.append(batch.add(fn, fr))
+            S.duals.append(Ws)
+            known = np.array([o.W[:3] for o in S.optima]).reshape(-1, 3)
+            away = (dirs @ known.T).max(axis=1, initial=-1.0) < np.cos(NEAR_ANGLE)
+            low = (values < S.best_val * (1 + MINIMA_SPAN)) & away | (values < S.best_val * (1 + LOW_SPAN))
+            if np.any(low):  # near another minimum: find it, then ring it too
+                n_opt = len(S.optima)
+                S.local(Ws[low])
+                new += ring_new(batch) + S.points[-1:]
+                if len(S.optima) == n_opt and np.any(values[low] < S.best_val):
+                    S.offer(Ws[low])
+        pts = np.concatenate([pts] + batch.resolve(new))
+        q_lower, normals, dist, centroids = inradius(pts, HULL_KEEP * S.best_val)
+        isolated = all(o.isolated for o in ringed)
+        if not isolated:
+            break
+    return min(q_lower, S.best_val), isolated, in_valley
+
