@@ -69,7 +69,7 @@ def peak_memory_mb(path: Path, grasps) -> float:
     code = (
         "import numpy as np\n"
         "from softgrasp_cli.contact.mesh import load_mesh\nfrom softgrasp_cli.contact.patch import press_pad\n"
-        "from softgrasp_cli import pads\n"
+        "from softgrasp_cli.contact import pads\n"
         f"m = load_mesh({str(path)!r})\npad = pads.rectangle(0.02, 0.03)\n"
         f"for g in {[[(list(map(float, p)), list(map(float, n))) for p, n in g] for g in grasps]!r}:\n"
         "    [press_pad(m, p, n, pad, 0.001) for p, n in g]\n"
@@ -83,7 +83,7 @@ def peak_memory_mb(path: Path, grasps) -> float:
 def throughput(path: Path, grasps, workers: int, repeats: int) -> float:
     """Candidates per second through the CLI's engine (``score_jobs``): mesh prepared once
     beforehand (as the CLI does before any output), pool start-up included."""
-    from softgrasp_cli.input.config import job_from_mapping
+    from softgrasp_cli.input import job_from_mapping
     from softgrasp_cli.pipeline import prepare_scenes, score_jobs
 
     mapping = {

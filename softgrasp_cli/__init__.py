@@ -7,12 +7,12 @@ direction), ``records`` (output records), tied together by ``pipeline``.
 
 __version__ = "0.1.0"
 
-__all__ = ["score", "score_job", "score_candidate", "__version__"]
+__all__ = ["score", "score_candidate", "__version__"]
 
 
 def __getattr__(name):
     # lazy, so that importing one stage does not import them all
-    if name in ("score", "score_job", "score_candidate"):
+    if name in ("score", "score_candidate"):
         from . import pipeline
 
         return getattr(pipeline, name)

@@ -14,9 +14,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from softgrasp_cli.input import config
-from softgrasp_cli.input.config import (Candidate, InputError, apply_overrides, candidate_schema,
-                                  load_job)
+from pydantic import TypeAdapter
+
+from softgrasp_cli.input import (Candidate, ContactParams, GripperSpec, InputError, PadSpec,
+                                 apply_overrides, bundled, candidate_schema, key_tree,
+                                 load_defaults, load_job, safe_load, schema)
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = sorted((ROOT / "configs" / "examples").glob("*.yaml"))
@@ -91,7 +93,8 @@ def test_bottle_example_contents():
     job = load_job(ROOT / "configs" / "examples" / "bottle.yaml")
     assert job.object.mesh == (ROOT / "meshes" / "objects" / "ycb_021_bleach_cleanser.ply")
     assert job.object.units == "m" and job.object.mass == 0.5
-    assert job.gripper.pad == config.PadSpec("rectangle", (0.02, 0.03))
+    assert job.gripper.pad == PadSpec(rectangle=(0.02, 0.03))
+    assert (job.gripper.pad.shape, job.gripper.pad.size) == ("rectangle", (0.02, 0.03))
     ids = [c.id for c in job.candidates]
     assert len(set(ids)) == len(ids)
     for cand in job.candidates:
@@ -102,25 +105,43 @@ def test_bottle_example_contents():
         assert np.dot(b.point - a.point, a.normal) > 0.05
 
 
-def test_defaults_twin_identical_and_paper_values():
-    packaged = config.DEFAULTS_FILE
-    users = ROOT / "configs" / "defaults.yaml"
-    assert packaged.read_bytes() == users.read_bytes()
-    assert "twin" in users.read_text()
-    d = config.load_defaults()
+def test_one_defaults_file_in_the_package_with_the_paper_values():
+    packaged = bundled.defaults_file()
+    assert packaged == ROOT / "softgrasp_cli" / "data" / "defaults.yaml"
+    assert not (ROOT / "configs" / "defaults.yaml").exists()
+    d = load_defaults()
     assert d["contact"] == {"mu": 0.8, "f_max": 15.0, "h_max": 0.001, "stiffness": None,
                             "press": "depth", "gws": "linf", "e_n": None}
     assert d["gravity"] == 9.81
+    # the schema shows the same defaults (they are read from the file, not written twice)
+    contact = candidate_schema()["$defs"]["ContactParams"]["properties"]
+    assert {k: v.get("default") for k, v in contact.items()} == d["contact"]
+    assert candidate_schema()["properties"]["gravity"]["default"] == d["gravity"]
+
+
+@pytest.mark.parametrize("text,match", [
+    ("contact: {mu: 0.8}\ngravity: 9.81\n", r"contact: missing required key 'f_max'"),
+    ("contact: {mu: 0, f_max: 15, h_max: 0.001, stiffness: null, press: depth, gws: linf, "
+     "e_n: null}\ngravity: 9.81\n", r"contact.mu: must be > 0, got 0"),
+    ("contact: {}\n", "expected a mapping with keys contact and gravity"),
+])
+def test_bad_defaults_file(tmp_path, text, match):
+    path = tmp_path / "defaults.yaml"
+    path.write_text(text)
+    with pytest.raises(InputError, match=match):
+        load_defaults(path)
 
 
 def test_contact_defaults_and_partial_contact(folder):
     job = load_job(write(folder, job_text(good())))
-    assert job.contact == config.ContactParams(0.8, 15.0, 0.001, None, "depth", "linf", None)
+    assert job.contact == ContactParams(mu=0.8, f_max=15.0, h_max=0.001, stiffness=None,
+                                        press="depth", gws="linf", e_n=None)
     assert job.gravity == 9.81
     text = HEADER + "contact: {mu: 0.5, stiffness: 2.0e7, press: force}\ngravity: 9.8\n" \
         + candidates(good())
     job = load_job(write(folder, text))
-    assert job.contact == config.ContactParams(0.5, 15.0, 0.001, 2.0e7, "force", "linf", None)
+    assert job.contact == ContactParams(mu=0.5, f_max=15.0, h_max=0.001, stiffness=2.0e7,
+                                        press="force", gws="linf", e_n=None)
     assert job.gravity == 9.8
 
 
@@ -234,31 +255,37 @@ def test_stdin_json_and_flow_yaml(folder):
         load_job("-", stdin=io.StringIO("{version: 1, object: [}"))
 
 
-@pytest.mark.parametrize("units,match", [
+UNITS_ERRORS = [
     ("inch", r"object.units: must be one of 'm', 'cm', 'mm'; got 'inch' \(str\)"),
     ("mmm", r"object.units: must be one of .*; did you mean 'mm'\?"),
-])
+]
+
+
+@pytest.mark.parametrize("units,match", UNITS_ERRORS)
 def test_wrong_units(folder, units, match):
     text = job_text(good()).replace("units: m", f"units: {units}")
     with pytest.raises(InputError, match=match):
         load_job(write(folder, text))
 
 
-@pytest.mark.parametrize("mass,match", [
+MASS_ERRORS = [
     ("-0.5", "object.mass: must be > 0, got -0.5"),
     ("0", "object.mass: must be > 0, got 0"),
     (".inf", "object.mass: must be a finite number, got inf"),
     (".nan", "object.mass: must be a finite number, got nan"),
     ("heavy", r"object.mass: must be a number, got 'heavy' \(str\)"),
     ("true", r"object.mass: must be a number, got true \(bool\)"),
-])
+]
+
+
+@pytest.mark.parametrize("mass,match", MASS_ERRORS)
 def test_bad_mass(folder, mass, match):
     text = job_text(good()).replace("mass: 0.5", f"mass: {mass}")
     with pytest.raises(InputError, match=match):
         load_job(write(folder, text))
 
 
-@pytest.mark.parametrize("contact,match", [
+CONTACT_PARAM_ERRORS = [
     ("{mu: 0}", "contact.mu: must be > 0, got 0"),
     ("{mu: -0.2}", "contact.mu: must be > 0, got -0.2"),
     ("{h_max: 0}", "contact.h_max: must be > 0, got 0"),
@@ -272,7 +299,10 @@ def test_bad_mass(folder, mass, match):
                    r"f_max, h_max, stiffness, press, gws, e_n\)"),
     ("{h_max: .nan}", "contact.h_max: must be a finite number, got nan"),
     ("[0.8]", "contact: expected a mapping"),
-])
+]
+
+
+@pytest.mark.parametrize("contact,match", CONTACT_PARAM_ERRORS)
 def test_bad_contact_params(folder, contact, match):
     text = HEADER + f"contact: {contact}\n" + candidates(good())
     with pytest.raises(InputError, match=f"^bottle.yaml: {match}"):
@@ -284,11 +314,14 @@ def test_contact_e_n_override_is_kept(folder):
     assert load_job(write(folder, text)).contact.e_n == 0.002
 
 
-@pytest.mark.parametrize("gravity,match", [
+GRAVITY_ERRORS = [
     ("0", "gravity: must be > 0, got 0"),
     ("-9.81", "gravity: must be > 0, got -9.81"),
     (".inf", "gravity: must be a finite number"),
-])
+]
+
+
+@pytest.mark.parametrize("gravity,match", GRAVITY_ERRORS)
 def test_bad_gravity(folder, gravity, match):
     text = HEADER + f"gravity: {gravity}\n" + candidates(good())
     with pytest.raises(InputError, match=match):
@@ -318,7 +351,7 @@ def test_not_utf8(folder):
 def test_control_character_is_located():
     with pytest.raises(InputError, match=r"^x.yaml: line 2, column 5: invalid YAML: "
                                          r"unacceptable character #x0007"):
-        config.safe_load("a: 1\nb: x\x07y\n", "x.yaml")
+        safe_load("a: 1\nb: x\x07y\n", "x.yaml")
 
 
 def test_duplicate_yaml_key_is_rejected(folder):
@@ -356,14 +389,14 @@ def test_billion_laughs_fails_fast(folder):
 
 def test_alias_bound_is_a_parameter(folder):
     text = billion_laughs(levels=2)  # 10 + 10*11 + 10*111 nodes: about 1,200
-    assert isinstance(config.safe_load(text), dict)
+    assert isinstance(safe_load(text), dict)
     with pytest.raises(InputError, match="aliases expand to more than 100 nodes"):
-        config.safe_load(text, max_alias_nodes=100)
+        safe_load(text, max_alias_nodes=100)
 
 
 def test_recursive_alias_rejected():
     with pytest.raises(InputError, match="recursive alias"):
-        config.safe_load("a: &a [1, *a]\n")
+        safe_load("a: &a [1, *a]\n")
 
 
 def test_reasonable_aliases_work(folder):
@@ -378,12 +411,12 @@ def test_reasonable_aliases_work(folder):
               - {point: [0, 0, 0], normal: [0, 0, 1], pad: *pad}
         """)
     job = load_job(write(folder, text))
-    assert [c.contacts[-1].pad for c in job.candidates] == [config.PadSpec("circle", (0.01,))] * 2
+    assert [c.contacts[-1].pad for c in job.candidates] == [PadSpec(circle=0.01)] * 2
 
 
 def test_deep_nesting_is_an_input_error():
     with pytest.raises(InputError, match="invalid YAML"):
-        config.safe_load("[" * 100000 + "]" * 100000)
+        safe_load("[" * 100000 + "]" * 100000)
 
 
 # --------------------------------------------------------------------------------------
@@ -411,7 +444,7 @@ def contact_error(folder, contact_yaml: str, extra: str = "") -> InputError:
     return only_error(load_job(write(folder, job_text(good(), bad))))
 
 
-@pytest.mark.parametrize("contact,field,match", [
+CONTACT_FIELD_ERRORS = [
     ("{point: [0, 0, 0], normal: [0, 2, 0]}", "normal",
      r"must be a unit vector \(length within 0.0001 of 1\), got length 2"),
     ("{point: [0, 0, 0], normal: [0, 0.99, 0]}", "normal", r"got length 0.99"),
@@ -431,7 +464,10 @@ def contact_error(folder, contact_yaml: str, extra: str = "") -> InputError:
      "give exactly one of"),
     ("{point: [0, 0, 0], normal: [0, 1, 0], pad: {square: 0.01}}", "pad",
      r"unknown key 'square'.*\(valid keys: rectangle, circle\)"),
-])
+]
+
+
+@pytest.mark.parametrize("contact,field,match", CONTACT_FIELD_ERRORS)
 def test_contact_field_errors(folder, contact, field, match):
     err = contact_error(folder, contact)
     assert err.candidate == "bad"
@@ -465,10 +501,10 @@ def test_contact_without_any_pad(folder):
     job = load_job(write(folder, job_text(good(), header=header)))
     err = only_error(job)
     assert "no pad for this contact" in str(err)
-    assert err.field == "candidates[0].contacts[0]"
+    assert err.field == "candidates[0].contacts[0].pad"
     own = ("id: own\ncontacts:\n  - {point: [0, 0, 0], normal: [0, 0, 1], pad: {circle: 0.01}}")
     job = load_job(write(folder, job_text(own, header=header)))
-    assert job.errors == () and job.gripper == config.GripperSpec()
+    assert job.errors == () and job.gripper == GripperSpec()
 
 
 def test_unknown_candidate_key_suggests(folder):
@@ -569,8 +605,8 @@ GRIPPER_FILE = """\
 version: 1
 name: test-jaw
 fingers:
-  - {pad: {rectangle: [0.02, 0.02]}}
-  - {pad: {rectangle: [0.02, 0.02]}}
+  - {pad: {rectangle: [0.02, 0.02]}, closing: [1, 0, 0], pad_axis: [0, 1, 0]}
+  - {pad: {rectangle: [0.02, 0.02]}, closing: [-1, 0, 0], pad_axis: [0, -1, 0]}
 """
 
 
@@ -588,13 +624,16 @@ def test_gripper_file_by_path(folder):
     assert len(g.mapping["fingers"]) == 2
 
 
-@pytest.mark.parametrize("content,match", [
+GRIPPER_FILE_ERRORS = [
     ("version: 1\nname: x\n", "jaw.yaml: missing required key 'fingers'"),
-    ("version: 2\nname: x\nfingers: [{}]\n", "jaw.yaml: version: unsupported gripper file"),
+    ("version: 2\nname: x\nfingers: [{}]\n", "jaw.yaml: version: unsupported version 2"),
     ("version: 1\nname: x\nfingers: []\n", "jaw.yaml: fingers: expected a non-empty list"),
     ("version: 1\nname: [x]\nfingers: [{}]\n", "jaw.yaml: name: must be a non-empty string"),
     ("version: 1\nname: x\n fingers: []\n", r"jaw.yaml: line 3, column \d+: invalid YAML"),
-])
+]
+
+
+@pytest.mark.parametrize("content,match", GRIPPER_FILE_ERRORS)
 def test_bad_gripper_file(folder, content, match):
     header = pose_header(folder)
     (folder / "grippers" / "jaw.yaml").write_text(content)
@@ -617,15 +656,18 @@ def test_unknown_bundled_gripper(folder):
         load_job(write(folder, job_text(good(), header=header)))
 
 
-@pytest.mark.parametrize("path", sorted(config.BUNDLED_GRIPPERS.glob("*.yaml")),
-                         ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", sorted((ROOT / "softgrasp_cli" / "data" / "grippers")
+                                       .glob("*.yaml")), ids=lambda p: p.stem)
 def test_bundled_grippers_load_by_name(folder, path):
     header = HEADER.replace("{pad: {rectangle: [0.02, 0.03]}}", path.stem)
     body = "id: p\npose: {position: [0, 0, 0.1], quaternion: [1, 0, 0, 0]}\nwidth: 0.08\n"
-    job = load_job(write(folder, job_text(body, good("c"), header=header)))
+    own = good("c").replace("0, 1, 0]}", "0, 1, 0], pad: {circle: 0.01}}").replace(
+        "0, -1, 0]}", "0, -1, 0], pad: {circle: 0.01}}")
+    job = load_job(write(folder, job_text(body, own, good("no-pad"), header=header)))
     assert job.gripper.has_fingers and job.gripper.path == path
     assert job.gripper.name == path.stem
-    assert job.errors == ()
+    # a gripper with fingers gives explicit contacts no pad (which finger's would it be?)
+    assert [e.field for e in job.errors] == ["candidates[2].contacts[0].pad"]
 
 
 def test_inline_gripper_unknown_key(folder):
@@ -657,12 +699,15 @@ def test_quaternion_normalised_within_tolerance(folder):
     assert np.linalg.det(r) == pytest.approx(1.0, abs=1e-15)
 
 
-@pytest.mark.parametrize("q,match", [
+QUATERNION_ERRORS = [
     ("[1.1, 0, 0, 0]", r"pose.quaternion: must be a unit quaternion \(w, x, y, z\) \(length "
                        r"within 0.0001 of 1\), got length 1.1"),
     ("[0, 0, 0, 0]", r"pose.quaternion: must be a unit quaternion \(w, x, y, z\), got length 0"),
     ("[1, 0, 0]", "pose.quaternion: expected a list of 4 numbers, got 3"),
-])
+]
+
+
+@pytest.mark.parametrize("q,match", QUATERNION_ERRORS)
 def test_bad_quaternion(folder, q, match):
     err = only_error(pose_job(folder, f"{{position: [0, 0, 0], quaternion: {q}}}"))
     assert err.candidate == "p"
@@ -675,7 +720,7 @@ def test_matrix_pose(folder):
     np.testing.assert_allclose(job.candidates[0].pose, m, atol=1e-15)
 
 
-@pytest.mark.parametrize("m,match", [
+MATRIX_ERRORS = [
     ([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, -1, 0], [0, 0, 0, 1]],
      "pose.matrix: rotation part must have determinant \\+1, got -1 \\(a reflection\\)"),
     ([[1, 0.1, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]],
@@ -683,7 +728,10 @@ def test_matrix_pose(folder):
     ([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 1, 1]],
      r"pose.matrix\[3\]: last row must be \[0, 0, 0, 1\]"),
     ([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0]], "pose.matrix: expected a 4x4 matrix"),
-])
+]
+
+
+@pytest.mark.parametrize("m,match", MATRIX_ERRORS)
 def test_bad_matrix(folder, m, match):
     err = only_error(pose_job(folder, f"{{matrix: {m}}}"))
     assert re.search(match, str(err)), str(err)
@@ -785,69 +833,49 @@ def test_override_values_then_validated(folder):
 # Schema
 
 
-def _schema_keys(schema: dict, root: dict) -> dict:
-    if "$ref" in schema:
-        name = schema["$ref"].rsplit("/", 1)[-1]
-        return _schema_keys(root["$defs"][name], root)
-    return schema
+def _schema_tree(node: dict, root: dict):
+    """The key tree a JSON Schema states: a dict for an object, a one-item list for an
+    array of objects, None for a value (the form of ``overrides.key_tree``)."""
+    if "$ref" in node:
+        return _schema_tree(root["$defs"][node["$ref"].rsplit("/", 1)[-1]], root)
+    arms = node.get("anyOf") or node.get("oneOf")
+    if arms and "properties" not in node:
+        merged: dict = {}
+        for arm in arms:
+            sub = _schema_tree(arm, root)
+            if isinstance(sub, list):
+                return sub
+            merged.update(sub or {})
+        return merged or None
+    if node.get("type") == "array" and isinstance(node.get("items"), dict):
+        sub = _schema_tree(node["items"], root)
+        return [sub] if sub is not None else None
+    if "properties" in node:
+        return {k: _schema_tree(v, root) for k, v in node["properties"].items()}
+    return None
 
 
-def _check(instance, schema, root, where="") -> list:
-    """A small checker for the parts of JSON Schema the candidate schema uses for
-    structure: type object/array, properties, required, additionalProperties, items, $ref."""
-    schema = _schema_keys(schema, root)
-    problems = []
-    if isinstance(instance, dict) and "properties" in schema:
-        for k in schema.get("required", []):
-            if k not in instance:
-                problems.append(f"{where}: missing {k}")
-        for k, v in instance.items():
-            if k in schema["properties"]:
-                problems += _check(v, schema["properties"][k], root, f"{where}.{k}")
-            elif schema.get("additionalProperties") is False:
-                problems.append(f"{where}: extra {k}")
-    if isinstance(instance, list) and isinstance(schema.get("items"), dict):
-        for i, v in enumerate(instance):
-            problems += _check(v, schema["items"], root, f"{where}[{i}]")
-    return problems
+def test_schema_and_set_tree_name_the_same_keys_in_the_same_order():
+    schema_ = json.loads(json.dumps(candidate_schema()))  # serialisable
+    assert schema_["$schema"] == "https://json-schema.org/draft/2020-12/schema"
+    assert _schema_tree(schema_, schema_) == key_tree()
+    assert list(key_tree()) == ["version", "object", "gripper", "contact", "gravity",
+                                "candidates"]
+    assert schema_["required"] == ["version", "object", "candidates"]
+    props = schema_["properties"]
+    assert props["object"]["$ref"].endswith("ObjectSpec")
+    obj = schema_["$defs"]["ObjectSpec"]["properties"]
+    assert obj["units"]["enum"] == ["m", "cm", "mm"] and obj["units"]["default"] == "m"
+    contact = schema_["$defs"]["ContactParams"]["properties"]
+    assert contact["press"]["enum"] == ["depth", "force"]
+    assert contact["gws"]["enum"] == ["linf", "l1"]
 
 
-def test_schema_is_json_and_lists_every_key():
-    schema = candidate_schema()
-    schema = json.loads(json.dumps(schema))  # serialisable, no numpy or tuples inside
-    assert schema["$schema"] == "https://json-schema.org/draft/2020-12/schema"
-    assert list(schema["properties"]) == list(config.TOP_KEYS)
-    props = schema["properties"]
-    assert list(props["object"]["properties"]) == list(config.OBJECT_KEYS)
-    assert list(props["contact"]["properties"]) == list(config.CONTACT_PARAM_KEYS)
-    defs = schema["$defs"]
-    assert list(defs["candidate"]["properties"]) == list(config.CANDIDATE_KEYS)
-    assert list(defs["contact"]["properties"]) == list(config.CONTACT_KEYS)
-    assert list(defs["pose"]["properties"]) == list(config.POSE_KEYS)
-    assert list(defs["pad"]["properties"]) == list(config.PAD_KEYS)
-    assert props["object"]["properties"]["units"]["enum"] == list(config.UNITS)
-    assert props["contact"]["properties"]["press"]["enum"] == list(config.PRESS_MODES)
-    assert props["contact"]["properties"]["gws"]["enum"] == list(config.GWS_NORMS)
-    assert schema["required"] == ["version", "object", "candidates"]
-
-
-def test_schema_override_tree_matches_keys():
-    tree = config._OVERRIDE_TREE
-    assert list(tree) == list(config.TOP_KEYS)
-    assert list(tree["candidates"][0]) == list(config.CANDIDATE_KEYS)
-    assert list(tree["candidates"][0]["contacts"][0]) == list(config.CONTACT_KEYS)
-
-
-@pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.name)
-def test_examples_agree_with_schema(path):
-    data = config.read_document(path)
-    schema = candidate_schema()
-    assert _check(data, schema, schema) == []
-    # and the checker does see problems
-    data["candidates"][0]["normals"] = 1
-    del data["object"]["mass"]
-    assert sorted(_check(data, schema, schema)) == [".candidates[0]: extra normals",
-                                                    ".object: missing mass"]
+def test_set_reaches_an_inline_gripper_file():
+    out = apply_overrides({"gripper": {"version": 1, "name": "g", "fingers": [{}]}},
+                          ["gripper.fingers[0].closing=[1, 0, 0]", "gripper.max_width=0.1"])
+    assert out["gripper"]["fingers"][0]["closing"] == [1, 0, 0]
+    assert out["gripper"]["max_width"] == 0.1
 
 
 # --------------------------------------------------------------------------------------
@@ -869,7 +897,8 @@ def test_quaternion_matrix_matches_hamilton_product():
         q = rng.normal(size=4)
         q /= np.linalg.norm(q)
         scaled = q * (1.0 + rng.uniform(-9e-7, 9e-7))  # inside the tolerance
-        pose = config._pose({"position": [0, 0, 0], "quaternion": scaled.tolist()}, "pose")
+        pose = TypeAdapter(schema.Pose).validate_python({"position": [0, 0, 0],
+                                                          "quaternion": scaled.tolist()})
         v = rng.normal(size=3)
         rotated = _hamilton(_hamilton(q, np.r_[0.0, v]), q * [1, -1, -1, -1])[1:]
         np.testing.assert_allclose(pose[:3, :3] @ v, rotated, atol=1e-12)

@@ -2,7 +2,7 @@
 no contact, three fingers, and gripper files that are wrong.
 
 Where each pad lands is worked out here from the conventions the gripper files document
-(``configs/grippers/*.yaml``, ``meshes/fingers/README.md``): a pose maps gripper-frame points
+(``softgrasp_cli/data/grippers/*.yaml``, ``meshes/fingers/README.md``): a pose maps gripper-frame points
 into the object frame, ``x_obj = R x + t`` with ``R`` from the quaternion ``(w, x, y, z)``
 (scipy, scalar last, does the conversion); finger ``k``'s pad centre at opening ``w`` is
 ``offset_k - closing_k w / 2``, it presses along ``closing_k``, its ``t1`` is ``pad_axis_k``,
@@ -27,8 +27,8 @@ trimesh = pytest.importorskip("trimesh")
 pytest.importorskip("fcl")
 
 ROOT = Path(__file__).resolve().parents[1]
-GRIPPERS = ROOT / "configs" / "grippers"
-FINGERS = ROOT / "meshes" / "fingers"
+GRIPPERS = ROOT / "softgrasp_cli" / "data" / "grippers"
+FINGERS = ROOT / "softgrasp_cli" / "data" / "fingers"
 BOTTLE = ROOT / "meshes" / "objects" / "ycb_021_bleach_cleanser.ply"
 BOTTLE_POSES = ROOT / "configs" / "examples" / "bottle_poses.yaml"
 
@@ -286,9 +286,10 @@ def test_gripper_by_path_equals_the_bundled_one(meshes, tmp_path):
 
 GRIPPER_ERRORS = {
     # name: (change to the gripper mapping, field, words of the message)
-    "unknown-key": (lambda s: s.update(max_widht=0.09), "max_widht", "unknown key"),
+    "unknown-key": (lambda s: s.update(max_widht=0.09), None,
+                    "unknown key 'max_widht'; did you mean 'max_width'?"),
     "unknown-finger-key": (lambda s: s["fingers"][1].update(pad_axs=[0, 1, 0]),
-                           "fingers[1].pad_axs", "unknown key"),
+                           "fingers[1]", "unknown key 'pad_axs'; did you mean 'pad_axis'?"),
     "non-unit-closing": (lambda s: s["fingers"][0].update(closing=[1.0, 0.1, 0.0]),
                          "fingers[0].closing", "unit vector"),
     "zero-closing": (lambda s: s["fingers"][0].update(closing=[0.0, 0.0, 0.0]),
@@ -311,7 +312,7 @@ def test_bad_gripper_file_exits_2_naming_the_file_and_field(case, meshes, tmp_pa
     for command in ("score", "validate"):
         result = CliRunner().invoke(cli, [command, str(path)])
         assert result.exit_code == 2, (command, result.output)
-        assert f"{gripper}: {field}: " in result.stderr, result.stderr
+        assert f"{gripper}: {field + ': ' if field else ''}{'' if field else words}" in result.stderr, result.stderr
         assert words in result.stderr
 
 

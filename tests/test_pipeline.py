@@ -7,7 +7,7 @@ import math
 import pytest
 import trimesh
 
-from softgrasp_cli.input.config import job_from_mapping
+from softgrasp_cli.input import job_from_mapping
 from softgrasp_cli.pipeline import Comparisons, prepare_scenes, score_jobs
 
 MU, F_MAX = 0.8, 15.0

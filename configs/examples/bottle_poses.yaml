@@ -4,7 +4,7 @@
 # (about -0.064 to 0.029 m at mid height) and its thin side along y (about -0.017 to
 # 0.040 m); centre of mass (volume centroid) about (-0.017, 0.012, 0.100).
 #
-# Gripper frame (configs/grippers/parallel-jaw.yaml): +x the closing axis, +z the approach
+# Gripper frame (docs/input.md, "Bundled grippers"): +x the closing axis, +z the approach
 # direction (palm -> object); the pads are 18 x 40 mm, long along the approach, and the
 # palm's front face is 27.5 mm behind the pad centres. A pose maps the gripper frame into
 # the object frame (position + quaternion w, x, y, z, or a 4x4 matrix); `width` is the

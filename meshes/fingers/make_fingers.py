@@ -1,6 +1,7 @@
-"""Write the finger link meshes of this folder: a reproducible build, numpy + trimesh only.
+"""Write the finger link meshes the bundled grippers use: a reproducible build, numpy +
+trimesh only. They are package data (softgrasp_cli/data/fingers/), next to the grippers.
 
-    python meshes/fingers/make_fingers.py        # rewrites the .stl files next to this script
+    python meshes/fingers/make_fingers.py        # rewrites softgrasp_cli/data/fingers/*.stl
 
 All files are binary STL in MILLIMETRES (every vertex coordinate used here is a multiple of
 1/4 mm or an exact float32 of a circle point, so the flat pad face is exact in float32; a
@@ -28,7 +29,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-HERE = Path(__file__).resolve().parent
+OUT = Path(__file__).resolve().parents[2] / "softgrasp_cli" / "data" / "fingers"
 
 # Flat-pad finger (mm).
 BLOCK = (22.0, 45.0, 12.0)     # width (x), length (y), thickness (z)
@@ -143,7 +144,7 @@ def main() -> None:
         mesh = trimesh.Trimesh(mesh.vertices.astype(np.float32).astype(np.float64),
                                mesh.faces, process=False)
         check(mesh, name)
-        path = HERE / name
+        path = OUT / name
         path.write_bytes(mesh.export(file_type="stl"))
         lo, hi = mesh.bounds
         print(f"{name}: {len(mesh.faces)} faces, bounds {lo.tolist()} .. {hi.tolist()} mm, "

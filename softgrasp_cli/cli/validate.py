@@ -6,36 +6,33 @@ import json
 
 import click
 
-from ..input.config import InputError, candidate_schema, load_job
-from ..pipeline import MeshCache, scene_for
+from ..input import candidate_schema, gripper_schema
+from ..pipeline import prepare
 from . import options
 
 
 @click.command()
 @options.files
 @options.overrides
-@click.option("--no-mesh", is_flag=True, help="Do not load the meshes and grippers, only the files.")
+@click.option("--no-mesh", is_flag=True,
+              help="Do not load the meshes and grippers' link meshes, only read the files.")
 @click.pass_context
 def validate(ctx, files, overrides, no_mesh) -> None:
     """Check candidate files without scoring them.
 
-    Prints one line per file and one per bad candidate. Exit status: 0 all valid, 1 some
-    candidates are invalid, 2 a whole file is (unreadable, bad YAML, bad mesh or gripper).
+    Runs everything score runs before it presses the first pad, so a candidate it passes
+    is one score scores. Prints one line per file and one per bad candidate. Exit status:
+    0 all valid, 1 some candidates are invalid, 2 a whole file is (unreadable, bad YAML,
+    bad mesh or gripper).
 
     \b
     Examples:
       softgrasp validate configs/examples/bottle.yaml
       softgrasp validate --no-mesh planner_out/*.yaml
     """
-    cache = MeshCache()
+    jobs, _ = prepare(files, overrides, meshes=not no_mesh)
     bad_candidates = False
-    for f in files:
-        try:
-            job = load_job(f, overrides)
-            if not no_mesh:
-                scene_for(job, cache)
-        except InputError as exc:
-            raise click.UsageError(str(exc)) from exc
+    for job in jobs:
         errors = job.errors
         click.echo(f"{job.source}: {len(job.candidates)} candidates, {len(errors)} invalid")
         for error in errors:
@@ -46,11 +43,13 @@ def validate(ctx, files, overrides, no_mesh) -> None:
 
 
 @click.command()
-def schema() -> None:
-    """Print the JSON Schema of candidate files.
+@click.option("--gripper", is_flag=True, help="The schema of gripper files instead.")
+def schema(gripper) -> None:
+    """Print the JSON Schema of candidate files (or of gripper files).
 
     \b
-    Example:
+    Examples:
       softgrasp schema > candidates.schema.json
+      softgrasp schema --gripper > gripper.schema.json
     """
-    click.echo(json.dumps(candidate_schema(), indent=2))
+    click.echo(json.dumps(gripper_schema() if gripper else candidate_schema(), indent=2))

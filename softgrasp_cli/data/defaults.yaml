@@ -1,8 +1,6 @@
 # softgrasp defaults: the values a candidate file's `contact:` and `gravity:` start from.
 # Any key a candidate file (or `--set`) gives replaces the value here.
-#
-# Two identical copies exist: softgrasp_cli/data/defaults.yaml is the one the package loads,
-# configs/defaults.yaml is its twin for users to read. A test keeps them byte for byte equal.
+# `softgrasp schema` shows them as the defaults of its fields (docs/input.md).
 #
 # The contact values are the paper's (stability-of-soft-finger-grasp-under-gravity).
 contact:

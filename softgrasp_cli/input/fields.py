@@ -1,35 +1,47 @@
-"""Field checks of input mappings: each returns the value or raises `Invalid` naming the
-field, for the caller that knows the file (and the candidate) to report.
+"""Field types of the input files: each a check worded for the file's author and the JSON
+Schema fragment that states the same rule, declared together so that the two agree.
 
-Shared by the candidate files (`config`) and the gripper files (`gripper`), so that both
-word their complaints alike.
+A check returns the value in its record form (a float, a read-only float64 array, a
+``Path``) or raises ``Invalid``; ``schema.first_error`` turns that into the dotted field
+path of the file. Unit vectors and quaternions are normalised within ``tolerances.UNIT``
+and rejected beyond it (docs/CONVENTIONS.md).
 """
 
 from __future__ import annotations
 
+import difflib
 import math
+from pathlib import Path
+from typing import Annotated, Any
 
 import numpy as np
+from pydantic import PlainValidator, ValidationInfo, WithJsonSchema
 
-from .. import tolerances
+from .. import checks, tolerances
+
+#: Every input version this softgrasp reads (candidate and gripper files alike).
+SUPPORTED_VERSION = 1
 
 
-class Invalid(Exception):
-    """A field-level problem; the caller that knows the file and the candidate reports it."""
+class Invalid(ValueError):
+    """A field's value is wrong: ``message`` says what was expected and what came; ``at``
+    is the path below the field (an element index, a key) where the fault is."""
 
-    def __init__(self, field: str, message: str):
-        super().__init__(field, message)
-        self.field = field
+    def __init__(self, message: str, at: tuple = ()):
+        super().__init__(message)
         self.message = message
+        self.at = tuple(at)
 
 
 def join(parent: str, key) -> str:
+    """The dotted path ``parent.key`` or ``parent[key]``."""
     if isinstance(key, int):
         return f"{parent}[{key}]"
     return f"{parent}.{key}" if parent else str(key)
 
 
 def describe(value) -> str:
+    """A value as a message shows it: its repr, shortened, and its YAML-side type."""
     if value is None:
         return "null"
     if isinstance(value, bool):
@@ -44,62 +56,206 @@ def fmt(x: float) -> str:
     return f"{x:.6g}"
 
 
+def suggestion(word, choices) -> str:
+    """``"; did you mean 'x'?"`` for the closest of ``choices``, or nothing."""
+    close = difflib.get_close_matches(str(word), list(choices), n=1)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
+# --------------------------------------------------------------------------------------
+# Checks (raise Invalid)
+
 _NONFINITE_WORDS = {"nan", ".nan", "inf", ".inf", "infinity", "-inf", "-.inf", "+inf",
                     "+.inf", "-infinity", "+infinity"}
 
 
-def number(value, where: str) -> float:
+def number(value) -> float:
+    """A finite float from an int or a float (not a bool, not a string)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         if isinstance(value, str) and value.strip().lower() in _NONFINITE_WORDS:
-            raise Invalid(where, f"must be a finite number, got {value!r}")
-        raise Invalid(where, f"must be a number, got {describe(value)}")
+            raise Invalid(f"must be a finite number, got {value!r}")
+        raise Invalid(f"must be a number, got {describe(value)}")
     try:
         x = float(value)
     except OverflowError:
-        raise Invalid(where, "must be a finite number, got an integer too large "
-                             "for a float") from None
+        raise Invalid("must be a finite number, got an integer too large for a float") from None
     if not math.isfinite(x):
-        raise Invalid(where, f"must be a finite number, got {x}")
+        raise Invalid(f"must be a finite number, got {x}")
     return x
 
 
-def positive(value, where: str) -> float:
-    x = number(value, where)
+def positive(value) -> float:
+    x = number(value)
     if not x > 0.0:
-        raise Invalid(where, f"must be > 0, got {fmt(x)}")
+        raise Invalid(f"must be > 0, got {fmt(x)}")
     return x
 
 
-def readonly(a: np.ndarray) -> np.ndarray:
-    a.setflags(write=False)
-    return a
+def non_negative(value) -> float:
+    x = number(value)
+    if x < 0.0:
+        raise Invalid(f"must be >= 0, got {fmt(x)}")
+    return x
 
 
-def floats(value, where: str, n: int) -> np.ndarray:
+def floats(value, n: int) -> np.ndarray:
+    """A (n,) float64 array from a list of ``n`` finite numbers."""
     if not isinstance(value, (list, tuple)):
-        raise Invalid(where, f"expected a list of {n} numbers, got {describe(value)}")
+        raise Invalid(f"expected a list of {n} numbers, got {describe(value)}")
     if len(value) != n:
-        raise Invalid(where, f"expected a list of {n} numbers, got {len(value)}")
+        raise Invalid(f"expected a list of {n} numbers, got {len(value)}")
     if all(v.__class__ is float or v.__class__ is int for v in value):  # the common case
         try:
             if all(map(math.isfinite, value)):
                 return np.array(value, dtype=np.float64)
         except OverflowError:
             pass
-    return np.array([number(v, join(where, i)) for i, v in enumerate(value)],
-                    dtype=np.float64)
+    out = []
+    for i, v in enumerate(value):
+        try:
+            out.append(number(v))
+        except Invalid as e:
+            raise Invalid(e.message, (i,)) from None
+    return np.array(out, dtype=np.float64)
 
 
-def vector(value, where: str, n: int = 3) -> np.ndarray:
-    return readonly(floats(value, where, n))
-
-
-def unit(value, where: str, what: str = "a unit vector", n: int = 3) -> np.ndarray:
-    v = floats(value, where, n)
+def unit(value, n: int = 3, what: str = "a unit vector") -> np.ndarray:
+    """A (n,) unit vector, normalised within ``tolerances.UNIT``."""
+    v = floats(value, n)
     length = math.hypot(*v)
     if length == 0.0:
-        raise Invalid(where, f"must be {what}, got length 0")
+        raise Invalid(f"must be {what}, got length 0")
     if abs(length - 1.0) > tolerances.UNIT:
-        raise Invalid(where, f"must be {what} (length within {tolerances.UNIT:g} of 1), "
-                             f"got length {length:.9g}")
-    return readonly(v / length)
+        raise Invalid(f"must be {what} (length within {tolerances.UNIT:g} of 1), "
+                      f"got length {length:.9g}")
+    return v / length
+
+
+def direction(value) -> np.ndarray:
+    """A (3,) non-zero vector, normalised (its length carries no meaning)."""
+    v = floats(value, 3)
+    length = float(np.linalg.norm(v))
+    if length == 0.0:
+        raise Invalid("must be a non-zero vector, got length 0")
+    return v / length
+
+
+def choice(value, choices: tuple) -> str:
+    if not isinstance(value, str) or value not in choices:
+        raise Invalid(f"must be one of {', '.join(repr(c) for c in choices)}; got "
+                      f"{describe(value)}" + suggestion(value, choices))
+    return value
+
+
+def text(value) -> str:
+    if not isinstance(value, str) or not value.strip():
+        raise Invalid(f"must be a non-empty string, got {describe(value)}")
+    return value
+
+
+def identifier(value) -> str:
+    """A candidate id: a non-empty string, or an integer (written as a string)."""
+    if isinstance(value, bool) or not isinstance(value, (str, int)) or not str(value).strip():
+        raise Invalid(f"must be a non-empty string, got {describe(value)}")
+    return str(value)
+
+
+def version(value) -> int:
+    if isinstance(value, bool) or value != SUPPORTED_VERSION:
+        raise Invalid(f"unsupported version {value!r}; this softgrasp reads version "
+                      f"{SUPPORTED_VERSION}")
+    return SUPPORTED_VERSION
+
+
+def mesh_file(value, base_dir: Path) -> Path:
+    """An existing, readable mesh file, given relative to ``base_dir``; its absolute path.
+    Whether it holds a mesh is found when it is loaded."""
+    if not isinstance(value, str) or not value.strip():
+        raise Invalid(f"must be a file path, got {describe(value)}")
+    path = (base_dir / Path(value).expanduser()).resolve()
+    try:
+        with open(path, "rb") as f:
+            f.read(1)
+    except FileNotFoundError:
+        raise Invalid(f"mesh file not found: {path} ({value!r} relative to {base_dir})") from None
+    except IsADirectoryError:
+        raise Invalid(f"is a folder, not a mesh file: {path}") from None
+    except OSError as e:
+        raise Invalid(f"cannot read mesh file {path}: {e.strerror}") from None
+    return path
+
+
+def listing(value, what: str) -> list:
+    """A non-empty list (of ``what``); the items are checked by their own type."""
+    if not isinstance(value, (list, tuple)) or not value:
+        raise Invalid(f"expected a non-empty list of {what}, got {describe(value)}")
+    return list(value)
+
+
+# --------------------------------------------------------------------------------------
+# Annotated types: the check and its schema
+
+
+def _field(check, schema: dict, *, info: bool = False):
+    """A pydantic type from a check and the JSON Schema that says the same."""
+    if info:
+        return Annotated[Any, PlainValidator(check), WithJsonSchema(schema)]
+    return Annotated[Any, PlainValidator(lambda v: check(v)), WithJsonSchema(schema)]
+
+
+def _array(n: int, items: dict | None = None, **extra) -> dict:
+    return {"type": "array", "items": items or {"type": "number"}, "minItems": n,
+            "maxItems": n, **extra}
+
+
+_POSITIVE = {"type": "number", "exclusiveMinimum": 0}
+_NON_EMPTY = {"type": "string", "pattern": r"\S"}
+
+
+def _base_dir(info: ValidationInfo) -> Path:
+    return (info.context or {}).get("base_dir") or Path.cwd()
+
+
+def _mesh_file(value, info: ValidationInfo) -> Path:
+    return mesh_file(value, _base_dir(info))
+
+
+def _rectangle(value) -> tuple:
+    size = floats(value, 2)
+    for i, s in enumerate(size):
+        if not s > 0.0:
+            raise Invalid(f"must be > 0, got {fmt(s)}", (i,))
+    return float(size[0]), float(size[1])
+
+
+def _rows(value) -> np.ndarray:
+    if not isinstance(value, (list, tuple)) or len(value) != 4:
+        raise Invalid(f"expected a 4x4 matrix (4 rows of 4 numbers), got {describe(value)}")
+    rows = []
+    for i, row in enumerate(value):
+        try:
+            rows.append(floats(row, 4))
+        except Invalid as e:
+            raise Invalid(e.message, (i, *e.at)) from None
+    return np.stack(rows)
+
+
+Number = _field(number, {"type": "number"})
+Positive = _field(positive, _POSITIVE)
+NonNegative = _field(non_negative, {"type": "number", "minimum": 0})
+Text = _field(text, _NON_EMPTY)
+Identifier = _field(identifier, {"anyOf": [_NON_EMPTY, {"type": "integer"}]})
+Version = _field(version, {"const": SUPPORTED_VERSION})
+MeshFile = _field(_mesh_file, {**_NON_EMPTY, "minLength": 1}, info=True)
+Vector = _field(lambda v: checks.readonly(floats(v, 3)), _array(3))
+Unit = _field(lambda v: checks.readonly(unit(v)), _array(3))
+Direction = _field(lambda v: checks.readonly(direction(v)), _array(3))
+Quaternion = _field(lambda v: checks.readonly(unit(v, 4, "a unit quaternion (w, x, y, z)")),
+                    _array(4))
+Rectangle = _field(_rectangle, _array(2, _POSITIVE))
+Matrix = _field(_rows, _array(4, _array(4)))
+
+
+def Choice(choices: tuple):
+    """One of ``choices`` (strings), with a suggestion for a near miss."""
+    return _field(lambda v: choice(v, choices), {"enum": list(choices)})

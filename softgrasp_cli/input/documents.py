@@ -1,0 +1,312 @@
+"""Documents: YAML or JSON text -> plain Python data, safely and within bounds.
+
+YAML is read as YAML 1.2 readers read it (the core schema: ``true``/``false`` only, ``yes``
+and ``on`` are strings, ``1e-3`` is a float, ``017`` is seventeen, no sexagesimal numbers),
+so that the JSON Schema an editor checks a file against agrees with what softgrasp reads.
+Only safe loaders are used (the C one when present); the text's size and the nodes its
+aliases expand to are bounded (a "billion laughs" file fails at once); duplicate keys are
+refused. ``.json`` files are read as JSON. Every problem is an ``InputError`` naming the file
+and, for parse errors, the line and column.
+"""
+
+from __future__ import annotations
+
+import gc
+import json
+import re
+import sys
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from ..errors import InputError
+
+__all__ = ["read_document", "safe_load", "MAX_BYTES", "MAX_ALIAS_NODES", "STDIN_NAME"]
+
+#: Largest candidate (or gripper) file read, bytes: far above any planner's output for one
+#: object, far below what would hurt the machine once parsed.
+MAX_BYTES = 64 * 2**20
+
+#: Most nodes that aliases may expand to, summed over every alias of a document. A normal
+#: file reuses a pad or a pose a few thousand times; "billion laughs" needs 10^9.
+MAX_ALIAS_NODES = 1_000_000
+
+#: The name standard input goes by in messages and records.
+STDIN_NAME = "<stdin>"
+
+_BaseLoader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+# The YAML 1.2 core schema's plain scalars (as ruamel.yaml reads them, underscores in
+# numbers included). Timestamps and merge keys keep the safe loader's own resolvers.
+_CORE = (
+    ("tag:yaml.org,2002:bool", r"^(?:true|True|TRUE|false|False|FALSE)$", "tTfF"),
+    ("tag:yaml.org,2002:int",
+     r"^[-+]?(?:0b[01_]+|0o[0-7_]+|0x[0-9a-fA-F_]+|[0-9][0-9_]*)$", "-+0123456789"),
+    ("tag:yaml.org,2002:float",
+     r"""^(?:[-+]?[0-9][0-9_]*\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+          |[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+
+          |[-+]?\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+          |[-+]?\.(?:inf|Inf|INF)
+          |\.(?:nan|NaN|NAN))$""", "-+0123456789."),
+    ("tag:yaml.org,2002:null", r"^(?:~|null|Null|NULL|)$", ["~", "n", "N", ""]),
+)
+_KEPT = ("tag:yaml.org,2002:timestamp", "tag:yaml.org,2002:merge")
+
+
+class _Loader(_BaseLoader):
+    """The safe loader with the YAML 1.2 core schema, refusing duplicate mapping keys."""
+
+    source = "<string>"
+
+    def construct_mapping(self, node, deep=False):
+        if isinstance(node, yaml.MappingNode):
+            _check_duplicate_keys(node, self.source)
+        return super().construct_mapping(node, deep=deep)
+
+    def construct_yaml_int(self, node):
+        text = self.construct_scalar(node).replace("_", "")
+        sign = -1 if text[:1] == "-" else 1
+        digits = text.lstrip("+-")
+        base = {"0b": 2, "0o": 8, "0x": 16}.get(digits[:2], 10)
+        return sign * int(digits[2:] if base != 10 else digits, base)
+
+
+_Loader.yaml_implicit_resolvers = {
+    first: [(tag, regex) for tag, regex in resolvers if tag in _KEPT]
+    for first, resolvers in _BaseLoader.yaml_implicit_resolvers.items()
+}
+for _tag, _pattern, _first in _CORE:
+    _Loader.add_implicit_resolver(_tag, re.compile(_pattern, re.X), list(_first))
+_Loader.add_constructor("tag:yaml.org,2002:int", _Loader.construct_yaml_int)
+
+
+def _yaml_error(source: str, error: yaml.YAMLError) -> InputError:
+    mark = getattr(error, "problem_mark", None) or getattr(error, "context_mark", None)
+    line, column = (None, None) if mark is None else (mark.line + 1, mark.column + 1)
+    if isinstance(error, yaml.MarkedYAMLError):
+        what = error.problem or "invalid YAML"
+        if error.context:
+            what = f"{error.context}: {what}"
+    else:
+        what = str(error)
+    return InputError(source, None, None, f"invalid YAML: {what}", line, column)
+
+
+def _kids(node) -> list:
+    if node.__class__ is yaml.MappingNode:
+        return [n for pair in node.value for n in pair]
+    return node.value
+
+
+def _check_nodes(root, source: str, max_alias_nodes: int) -> None:
+    """Reject recursive aliases and alias expansion beyond ``max_alias_nodes`` nodes.
+
+    One pass over the distinct collection nodes (aliases share them), no recursion. A
+    node reached again after it was finished is an alias: it adds its expanded size (the
+    nodes a naive copy would make). Aliases of single scalars are not counted: they cannot
+    multiply, and the size bound on the text limits their number.
+    """
+    if root.__class__ is yaml.ScalarNode:
+        return
+    scalar = yaml.ScalarNode
+    size: dict[int, int] = {}
+    active: set[int] = set()
+    expanded = 0
+    aliases = 0
+    stack: list = [root]
+    while stack:
+        item = stack.pop()
+        if item.__class__ is tuple:  # all children done: the node's expanded size
+            node, kids = item
+            total = 1
+            for c in kids:
+                total += size.get(id(c), 1)
+            size[id(node)] = total
+            active.discard(id(node))
+            continue
+        key = id(item)
+        if key in size:
+            aliases += 1
+            expanded += size[key]
+            if expanded > max_alias_nodes:
+                raise InputError(
+                    source, None, None,
+                    f"aliases expand to more than {max_alias_nodes} nodes (after {aliases} "
+                    f"aliases); refusing a file that would blow up in memory",
+                    item.start_mark.line + 1, item.start_mark.column + 1)
+            continue
+        if key in active:
+            raise InputError(source, None, None, "recursive alias (an anchor used inside "
+                             "itself)", item.start_mark.line + 1, item.start_mark.column + 1)
+        active.add(key)
+        kids = _kids(item)
+        stack.append((item, kids))
+        stack.extend(c for c in reversed(kids) if c.__class__ is not scalar)
+
+
+def _check_duplicate_keys(node, source: str) -> None:
+    keys = [(k.tag, k.value) for k, _ in node.value
+            if k.__class__ is yaml.ScalarNode and k.tag != "tag:yaml.org,2002:merge"]
+    if len(set(keys)) == len(keys):
+        return
+    first: dict = {}
+    for k, _ in node.value:
+        if k.__class__ is not yaml.ScalarNode or k.tag == "tag:yaml.org,2002:merge":
+            continue
+        if (k.tag, k.value) in first:
+            raise InputError(source, None, None, f"duplicate key {k.value!r} (first at line "
+                                                 f"{first[(k.tag, k.value)]})",
+                             k.start_mark.line + 1, k.start_mark.column + 1)
+        first[(k.tag, k.value)] = k.start_mark.line + 1
+
+
+def safe_load(text: str, source: str = "<string>", *,
+              max_alias_nodes: int = MAX_ALIAS_NODES) -> Any:
+    """Parse one YAML document safely.
+
+    Parameters
+    ----------
+    text : str
+    source : str
+        Name for messages.
+    max_alias_nodes : int
+        Most nodes that aliases may expand to, in total.
+
+    Returns
+    -------
+    data : object
+        Plain Python data (dict, list, str, int, float, bool, None); None for an empty
+        document.
+
+    Raises
+    ------
+    InputError
+        Bad YAML (with line and column), several documents, duplicate keys, recursive or
+        exploding aliases, nesting too deep.
+
+    Notes
+    -----
+    The garbage collector is paused while the document is parsed (and restored after):
+    the millions of small objects of a large file otherwise trigger collections that
+    make parsing several times slower.
+    """
+    loader = _Loader(text)
+    loader.source = source
+    collecting = gc.isenabled()
+    gc.disable()
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        if "*" in text:  # no alias without a '*'
+            _check_nodes(node, source, max_alias_nodes)
+        return loader.construct_document(node)
+    except yaml.reader.ReaderError as e:
+        pos = e.position if isinstance(e.position, int) else None
+        line = column = None
+        if pos is not None and pos <= len(text):
+            line = text.count("\n", 0, pos) + 1
+            column = pos - (text.rfind("\n", 0, pos) + 1) + 1
+        char = e.character if isinstance(e.character, int) else ord(str(e.character)[:1] or "?")
+        raise InputError(source, None, None, f"invalid YAML: unacceptable character "
+                                             f"#x{char:04x}: {e.reason}", line, column) from None
+    except yaml.YAMLError as e:
+        raise _yaml_error(source, e) from None
+    except RecursionError:
+        raise InputError(source, None, None, "invalid YAML: nested too deeply") from None
+    finally:
+        loader.dispose()
+        if collecting:
+            gc.enable()
+
+
+def _json_load(text: str, source: str) -> Any:
+    def pairs(items):
+        out = {}
+        for k, v in items:
+            if k in out:
+                raise InputError(source, None, None, f"duplicate key {k!r}")
+            out[k] = v
+        return out
+
+    try:
+        return json.loads(text, object_pairs_hook=pairs)
+    except json.JSONDecodeError as e:
+        raise InputError(source, None, None, f"invalid JSON: {e.msg}", e.lineno,
+                         e.colno) from None
+    except RecursionError:
+        raise InputError(source, None, None, "invalid JSON: nested too deeply") from None
+
+
+def _read_bytes(stream, source: str, max_bytes: int) -> bytes:
+    data = stream.read(max_bytes + 1)
+    if isinstance(data, str):
+        data = data.encode("utf-8")
+    if len(data) > max_bytes:
+        raise InputError(source, None, None, f"larger than the limit of {max_bytes} bytes "
+                         f"({max_bytes / 2**20:.4g} MiB); split the candidates over "
+                         f"several files")
+    return data
+
+
+def _decode(data: bytes, source: str) -> str:
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        raise InputError(source, None, None, f"not UTF-8 text: byte 0x{data[e.start]:02x} "
+                         f"at offset {e.start}") from None
+
+
+def read_document(path_or_dash, *, stdin=None, max_bytes: int = MAX_BYTES,
+                  max_alias_nodes: int = MAX_ALIAS_NODES) -> Any:
+    """Read and parse a YAML or JSON file.
+
+    A ``.json`` file is read as JSON; anything else (and stdin, ``-``) as YAML, trying JSON
+    first when the text starts with ``{`` or ``[`` (JSON is valid YAML, and faster to read).
+
+    Parameters
+    ----------
+    path_or_dash : str or Path
+    stdin : file-like, optional
+        Read for ``-`` (text or bytes); default ``sys.stdin``.
+    max_bytes, max_alias_nodes : int
+        Size bounds (see ``MAX_BYTES``, ``MAX_ALIAS_NODES``).
+
+    Returns
+    -------
+    data : object
+        Plain Python data; None for an empty file.
+
+    Raises
+    ------
+    InputError
+    """
+    if str(path_or_dash) == "-":
+        source = STDIN_NAME
+        if stdin is None:
+            stdin = getattr(sys.stdin, "buffer", sys.stdin)
+        text = _decode(_read_bytes(stdin, source, max_bytes), source)
+        is_json = False
+    else:
+        path = Path(path_or_dash)
+        source = str(path_or_dash)
+        try:
+            with open(path, "rb") as f:
+                text = _decode(_read_bytes(f, source, max_bytes), source)
+        except FileNotFoundError:
+            raise InputError(source, None, None, "file not found") from None
+        except IsADirectoryError:
+            raise InputError(source, None, None, "is a folder, not a file") from None
+        except OSError as e:
+            raise InputError(source, None, None, f"cannot read: {e.strerror}") from None
+        is_json = path.suffix.lower() == ".json"
+    if is_json:
+        return _json_load(text, source)
+    if text.lstrip()[:1] in ("{", "["):  # JSON is YAML too, and json reads it 5x faster
+        try:
+            return _json_load(text, source)
+        except InputError as e:
+            if not e.message.startswith("invalid JSON"):
+                raise
+    return safe_load(text, source, max_alias_nodes=max_alias_nodes)

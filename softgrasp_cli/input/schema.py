@@ -1,0 +1,503 @@
+"""The declaration of the input files, version 1: the candidate file and the gripper file.
+
+Each part of a file is a pydantic model here, its fields typed with ``fields`` (the check and
+its JSON Schema fragment together). Validation, the JSON Schema (``candidate_schema``,
+``gripper_schema``), the key tree ``--set`` walks (``overrides``) and the field tables of
+docs/input.md all derive from these models; the defaults of ``contact`` and ``gravity``
+come from the one defaults file of the package (``data/defaults.yaml``).
+
+A validated model is the record the pipeline reads: vectors are read-only float64 arrays
+in the object frame, SI units (metres, kilograms, newtons), a pose is its (4, 4) matrix.
+"""
+
+from __future__ import annotations
+
+import functools
+from pathlib import Path
+from typing import Annotated, Any, ClassVar
+
+import numpy as np
+from pydantic import (AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field,
+                      ValidationError, ValidationInfo, model_validator)
+from pydantic.json_schema import GenerateJsonSchema
+
+from .. import checks, tolerances
+from ..contact.mesh import UNITS
+from ..frames import matrix_from_quaternion
+from . import bundled
+from .documents import read_document
+from ..errors import InputError
+from .fields import (SUPPORTED_VERSION, Choice, Direction, Identifier, Invalid, Matrix,
+                     MeshFile, NonNegative, Positive, Quaternion, Rectangle, Text, Unit,
+                     Vector, Version, describe, join, listing, positive, suggestion)
+
+__all__ = [
+    "PadSpec", "ContactSpec", "PoseSpec", "Candidate", "ObjectSpec", "ContactParams",
+    "InlineGripper", "PalmSpec", "FingerSpec", "GripperFile", "CandidateFile",
+    "candidate_schema", "gripper_schema", "first_error", "defaults", "load_defaults",
+    "PRESS_MODES", "GWS_NORMS", "SUPPORTED_VERSION",
+]
+
+PRESS_MODES = ("depth", "force")
+GWS_NORMS = ("linf", "l1")
+Units = Choice(tuple(UNITS))
+
+
+@functools.cache
+def defaults() -> dict:
+    """The package's defaults file as read: ``{'contact': {...}, 'gravity': float}``."""
+    return read_document(bundled.defaults_file())
+
+
+class Model(BaseModel):
+    """A mapping of a file: known keys only, each checked by its field's type.
+
+    Before its fields, a mapping is checked as a whole (a mapping at all, unknown keys with a
+    suggestion, required keys), then by the model's own ``_form`` rules; so a file's author
+    reads the first fault in the order the file is read.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True, arbitrary_types_allowed=True,
+                              revalidate_instances="never")
+
+    #: Extra JSON Schema rules of a model (the ones ``_form`` and ``_check`` enforce).
+    rules: ClassVar[dict] = {}
+    #: The keys, all and required, in declaration order (set once per model: read for
+    #: every mapping of a file).
+    keys: ClassVar[tuple] = ()
+    required: ClassVar[tuple] = ()
+
+    @classmethod
+    def __pydantic_init_subclass__(cls, **kwargs):
+        super().__pydantic_init_subclass__(**kwargs)
+        cls.keys = tuple(cls.model_fields)
+        cls.required = tuple(k for k, f in cls.model_fields.items() if f.is_required())
+
+    @classmethod
+    def __get_pydantic_json_schema__(cls, core_schema, handler):
+        schema = handler.resolve_ref_schema(handler(core_schema))
+        schema.update(cls.rules)
+        return schema
+
+    @model_validator(mode="before")
+    @classmethod
+    def _mapping(cls, value: Any) -> Any:
+        if isinstance(value, cls):
+            return value
+        keys = cls.keys
+        if not isinstance(value, dict):
+            raise Invalid(f"expected a mapping with keys {', '.join(keys)}; got "
+                          f"{describe(value)}")
+        for k in value:
+            if k not in keys:
+                raise Invalid(f"unknown key {k!r}{suggestion(k, keys)} (valid keys: "
+                              f"{', '.join(keys)})")
+        for k in cls.required:
+            if k not in value:
+                raise Invalid(f"missing required key {k!r}")
+        return cls._form(value)
+
+    @classmethod
+    def _form(cls, value: dict) -> dict:
+        """Rules between the keys of the mapping, before its fields are checked."""
+        return value
+
+
+def _present(key: str) -> dict:
+    """JSON Schema: ``key`` is given and not null (null is as good as absent)."""
+    return {"required": [key], "properties": {key: {"not": {"type": "null"}}}}
+
+
+def _absent(key: str) -> dict:
+    return {"not": _present(key)}
+
+
+# --------------------------------------------------------------------------------------
+# Candidate file
+
+
+class PadSpec(Model):
+    """A simple pad shape (docs/CONVENTIONS.md, "A pad"): exactly one of its keys."""
+
+    rectangle: Rectangle = Field(None, description="side lengths along t1 and t2, m")
+    circle: Positive = Field(None, description="radius, m")
+
+    rules: ClassVar[dict] = {"minProperties": 1, "maxProperties": 1}
+
+    @classmethod
+    def _form(cls, value):
+        if len(value) != 1:
+            raise Invalid("give exactly one of 'rectangle: [a, b]' or 'circle: r'")
+        return value
+
+    @property
+    def shape(self) -> str:
+        """``'rectangle'`` or ``'circle'``."""
+        return "circle" if self.circle is not None else "rectangle"
+
+    @property
+    def size(self) -> tuple:
+        """``(a, b)`` of a rectangle, ``(r,)`` of a circle, metres."""
+        return (self.circle,) if self.circle is not None else tuple(self.rectangle)
+
+
+class ContactSpec(Model):
+    """One explicit pad placement, object frame."""
+
+    point: Vector = Field(description="a point on the pad's centre line, m")
+    normal: Unit = Field(description="unit pressing direction, from the finger into the object")
+    pad_axis: Direction | None = Field(
+        None, description="direction of the pad's t1 (made orthogonal to normal, not "
+                          "parallel to it); default: the world axis least aligned with normal")
+    pad: PadSpec | None = Field(None, description="this contact's pad; default: the "
+                                                  "candidate file's gripper.pad")
+
+    @model_validator(mode="after")
+    def _check(self):
+        if (self.pad_axis is not None
+                and float(np.linalg.norm(np.cross(self.pad_axis, self.normal)))
+                < tolerances.PARALLEL):
+            raise Invalid(f"must not be parallel to normal {self.normal.tolist()}, got "
+                          f"{self.pad_axis.tolist()}", ("pad_axis",))
+        return self
+
+
+def _grasp2obj(pose: "PoseSpec") -> np.ndarray:
+    """The (4, 4) ``grasp2obj`` of a pose, read-only; a matrix's rotation is made exactly
+    orthonormal (the rounding it was accepted with removed)."""
+    out = np.eye(4)
+    if pose.matrix is not None:
+        m = pose.matrix
+        if np.max(np.abs(m[3] - [0.0, 0.0, 0.0, 1.0])) > tolerances.ROTATION:
+            raise Invalid(f"last row must be [0, 0, 0, 1], got {m[3].tolist()}", ("matrix", 3))
+        r = m[:3, :3]
+        off = float(np.max(np.abs(r.T @ r - np.eye(3))))
+        if off > tolerances.ROTATION:
+            raise Invalid(f"rotation part must be orthonormal (max |R^T R - I| within "
+                          f"{tolerances.ROTATION:g}), got {off:.3g}", ("matrix",))
+        det = float(np.linalg.det(r))
+        if abs(det - 1.0) > tolerances.ROTATION:
+            raise Invalid(f"rotation part must have determinant +1, got {det:.6g}"
+                          + (" (a reflection)" if det < 0 else ""), ("matrix",))
+        u, _, vt = np.linalg.svd(r)
+        out[:3, :3] = u @ vt
+        out[:3, 3] = m[:3, 3]
+    else:
+        out[:3, :3] = matrix_from_quaternion(pose.quaternion)
+        out[:3, 3] = pose.position
+    return checks.readonly(out)
+
+
+class PoseSpec(Model):
+    """grasp2obj, gripper-frame points to the object frame (x_obj = R x + t): either
+    position and quaternion, or matrix."""
+
+    position: Vector = Field(None, description="t, m")
+    quaternion: Quaternion = Field(None, description="R as a unit quaternion (w, x, y, z), "
+                                                     "scalar first")
+    matrix: Matrix = Field(None, description="4x4 grasp2obj, rows; last row 0 0 0 1")
+
+    rules: ClassVar[dict] = {"oneOf": [
+        {"required": ["position", "quaternion"], "not": {"required": ["matrix"]}},
+        {"required": ["matrix"],
+         "not": {"anyOf": [{"required": ["position"]}, {"required": ["quaternion"]}]}}]}
+
+    @classmethod
+    def _form(cls, value):
+        if "matrix" in value:
+            if "position" in value or "quaternion" in value:
+                raise Invalid("give either {position, quaternion} or {matrix}, not both")
+            return value
+        for k in ("position", "quaternion"):
+            if k not in value:
+                raise Invalid(f"missing required key {k!r} (or give 'matrix')")
+        return value
+
+
+#: A pose in the file; its record is the (4, 4) matrix.
+Pose = Annotated[PoseSpec, AfterValidator(_grasp2obj)]
+
+
+def _non_empty(what: str):
+    return BeforeValidator(lambda v: listing(v, what))
+
+
+class Candidate(Model):
+    """One grasp to score: explicit contacts, or a gripper pose and width."""
+
+    id: Identifier = Field(description="unique in the file; an integer is read as a string")
+    contacts: Annotated[tuple[ContactSpec, ...], Field(min_length=1),
+                        _non_empty("contacts")] | None = Field(
+        None, description="explicit pads, one per finger")
+    pose: Pose | None = Field(None, description="the gripper's pose (a gripper with fingers)")
+    width: Positive | None = Field(None, description="opening the fingers close from, m; "
+                                                     "with pose only")
+    gravity_direction: Unit | None = Field(
+        None, description="a known unit gravity direction, object frame: adds max_weight")
+
+    rules: ClassVar[dict] = {"oneOf": [
+        {"allOf": [_present("contacts"), _absent("pose"), _absent("width")]},
+        {"allOf": [_present("pose"), _present("width"), _absent("contacts")]}]}
+
+    @classmethod
+    def _form(cls, value):
+        has_contacts = value.get("contacts") is not None
+        has_pose = value.get("pose") is not None
+        if has_contacts == has_pose:
+            raise Invalid("give exactly one of 'contacts' or 'pose', got "
+                          + ("both" if has_contacts else "neither"))
+        if has_contacts and value.get("width") is not None:
+            raise Invalid("applies to pose candidates only; explicit contacts have no width",
+                          ("width",))
+        if has_pose and value.get("width") is None:
+            raise Invalid("missing required key 'width' (a pose needs the opening width, "
+                          "metres)")
+        return value
+
+    @property
+    def kind(self) -> str:
+        """``'contacts'`` or ``'pose'``."""
+        return "pose" if self.pose is not None else "contacts"
+
+
+class ObjectSpec(Model):
+    """The object: its mesh (the object frame is the mesh frame) and mass."""
+
+    mesh: MeshFile = Field(description="mesh file (STL, OBJ, PLY, OFF, GLB...), relative to "
+                                       "this file; read as an absolute path")
+    units: Units = Field("m", description="units of the mesh file's coordinates (scales the "
+                                          "mesh alone)")
+    mass: Positive = Field(description="kg")
+    center_of_mass: Vector | None = Field(
+        None, description="object frame, m; default: the mesh's volume centroid (watertight) "
+                          "or its area centroid, with a warning")
+
+
+def _default(key: str, section: str | None = "contact"):
+    table = defaults()[section] if section else defaults()
+    return table.get(key)
+
+
+class ContactParams(Model):
+    """Contact and friction parameters, shared by every finger of the file."""
+
+    mu: Positive = Field(_default("mu"), description="friction coefficient")
+    f_max: Positive = Field(_default("f_max"), description="largest normal force per finger "
+                                                           "(linf) or in total (l1), N")
+    h_max: Positive = Field(_default("h_max"), description="press depth beyond first touch "
+                                                           "(the pad's soft layer), m")
+    stiffness: Positive | None = Field(_default("stiffness"),
+                                       description="k = K/h, N/m^3; without it no forces are "
+                                                   "reported")
+    press: Choice(PRESS_MODES) = Field(_default("press"),
+                                       description="depth: press exactly h_max; force: press "
+                                                   "until the normal force is f_max (needs "
+                                                   "stiffness)")
+    gws: Choice(GWS_NORMS) = Field(_default("gws"), description="grasp wrench set norm "
+                                                                "(eq. 7): linf per finger, "
+                                                                "l1 summed")
+    e_n: NonNegative | None = Field(_default("e_n"), description="m; when given, replaces "
+                                                                 "every patch's e_n")
+
+    rules: ClassVar[dict] = {
+        "if": {"required": ["press"], "properties": {"press": {"const": "force"}}},
+        "then": _present("stiffness")}
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.press == "force" and self.stiffness is None:
+            raise Invalid("'force' needs contact.stiffness (N/m^3) to tell the force from "
+                          "the depth", ("press",))
+        return self
+
+
+class InlineGripper(Model):
+    """The smallest gripper: the pad every explicit contact uses unless it has its own."""
+
+    pad: PadSpec = Field(description="the default pad of explicit contacts")
+
+
+# --------------------------------------------------------------------------------------
+# Gripper file (docs/CONVENTIONS.md, "Gripper frame")
+
+
+class PalmSpec(Model):
+    """The palm, checked for collision with the object."""
+
+    mesh: MeshFile = Field(description="mesh file, relative to the gripper file")
+    position: Vector = Field((0.0, 0.0, 0.0), description="palm frame origin in the gripper "
+                                                          "frame, m")
+    quaternion: Quaternion = Field((1.0, 0.0, 0.0, 0.0),
+                                   description="palm frame orientation (w, x, y, z)")
+
+
+class FingerSpec(Model):
+    """One finger: its pad (a link mesh's flat face, or a simple shape) and closing motion."""
+
+    name: Text | None = Field(None, description="default: finger<k>, 1-based")
+    mesh: MeshFile | None = Field(None, description="link mesh in the finger frame, relative "
+                                                    "to the gripper file")
+    pad: PadSpec | None = Field(None, description="pad shape; default: the flat face of the "
+                                                  "link mesh")
+    closing: Unit = Field(description="unit pressing direction n, gripper frame")
+    pad_axis: Unit = Field(description="unit t1, gripper frame, orthogonal to closing")
+    offset: Vector = Field((0.0, 0.0, 0.0), description="pad centre at width 0, gripper "
+                                                        "frame, m")
+
+    rules: ClassVar[dict] = {"anyOf": [_present("mesh"), _present("pad")]}
+
+    @model_validator(mode="after")
+    def _check(self):
+        cos = float(self.pad_axis @ self.closing)
+        if abs(cos) > tolerances.PARALLEL:
+            raise Invalid(f"must be orthogonal to closing, got cosine {cos:.3g}", ("pad_axis",))
+        if self.mesh is None and self.pad is None:
+            raise Invalid("give a link 'mesh' or a 'pad' shape")
+        return self
+
+
+class GripperFile(Model):
+    """A gripper: fingers in the gripper frame, each closing from a candidate's width."""
+
+    version: Version = Field(description="file format version")
+    name: Text = Field(description="the gripper's name")
+    description: str | None = Field(None, description="free text")
+    units: Units = Field("m", description="units of the mesh files' coordinates only")
+    max_width: Positive | None = Field(None, description="widest opening, m")
+    palm: PalmSpec | None = Field(None, description="default: no palm")
+    fingers: Annotated[tuple[FingerSpec, ...], Field(min_length=1), _non_empty("fingers")] = \
+        Field(description="one or more; each closes along its own direction")
+
+
+def _gripper(value: Any, info: ValidationInfo) -> Any:
+    """The form of ``gripper`` that applies, so that a fault is named in its terms."""
+    if value is None or isinstance(value, str):
+        if isinstance(value, str) and not value.strip():
+            raise Invalid("must be a non-empty string, got ''")
+        return value
+    if not isinstance(value, dict):
+        raise Invalid(f"expected a bundled gripper name, a path to a gripper file or a "
+                      f"mapping {{pad: ...}}; got {describe(value)}")
+    model = GripperFile if "fingers" in value else InlineGripper
+    return model.model_validate(value, context=info.context)
+
+
+class CandidateFile(Model):
+    """One object and the grasp candidates to score on it. SI units (metres, kilograms,
+    newtons); vectors in the object frame; paths relative to the file."""
+
+    version: Version = Field(description="file format version")
+    object: ObjectSpec
+    gripper: Annotated[str | InlineGripper | GripperFile | None, BeforeValidator(_gripper)] = \
+        Field(None, description="a bundled gripper's name, a path to a gripper file, a "
+                                "gripper written inline, or {pad: ...}")
+    contact: ContactParams | None = Field(None, description="defaults: data/defaults.yaml")
+    gravity: Positive = Field(_default("gravity", None), description="m/s^2")
+    candidates: Annotated[list[Candidate], BeforeValidator(
+        lambda v: v if isinstance(v, list) else _not_a_list(v))]
+
+
+def _not_a_list(value):
+    raise Invalid(f"expected a list of candidates, got {describe(value)}")
+
+
+def load_defaults(path: Path | str | None = None) -> dict:
+    """A defaults file, checked: ``{'contact': {...}, 'gravity': float}``, every key given.
+
+    Parameters
+    ----------
+    path : Path, optional
+        Default: the package's (``data/defaults.yaml``).
+
+    Raises
+    ------
+    InputError
+    """
+    path = bundled.defaults_file() if path is None else Path(path)
+    data = read_document(path)
+    try:
+        if not isinstance(data, dict) or set(data) != {"contact", "gravity"}:
+            raise Invalid(f"expected a mapping with keys contact and gravity, got "
+                          f"{describe(data)}")
+        missing = [k for k in ContactParams.model_fields if k not in (data["contact"] or {})]
+        if missing:
+            raise Invalid(f"missing required key {missing[0]!r}", ("contact",))
+        positive(data["gravity"])
+    except Invalid as e:
+        raise InputError(str(path), None, ".".join(map(str, e.at)) or None, e.message) from None
+    try:
+        ContactParams.model_validate(data["contact"])
+    except ValidationError as e:
+        raise InputError(str(path), None, *first_error(e, "contact")) from None
+    return data
+
+
+# --------------------------------------------------------------------------------------
+# Errors and schemas
+
+
+def first_error(error: ValidationError, where: str = "") -> tuple[str, str]:
+    """The first fault of a validation: ``(dotted field path, message)``.
+
+    Faults are found in the order the file is read; one is enough to fix at a time, and
+    the rest often follow from it.
+    """
+    item = error.errors(include_url=False)[0]
+    path = where
+    for part in item["loc"]:
+        path = join(path, part)
+    cause = (item.get("ctx") or {}).get("error")
+    if isinstance(cause, ValidationError):
+        return first_error(cause, path)
+    if isinstance(cause, Invalid):
+        for part in cause.at:
+            path = join(path, part)
+        return path, cause.message
+    return path, item["msg"]
+
+
+class _Schema(GenerateJsonSchema):
+    """JSON Schema without pydantic's generated titles and with only meaningful defaults."""
+
+    def field_title_should_be_set(self, schema) -> bool:
+        return False
+
+    def generate(self, schema, mode="validation"):
+        out = super().generate(schema, mode)
+        _tidy(out)
+        return out
+
+
+def _tidy(node) -> None:
+    if isinstance(node, dict):
+        node.pop("title", None)
+        if "default" in node and node["default"] is None and "anyOf" not in node:
+            del node["default"]  # a field that may be left out, not one that may be null
+        for v in node.values():
+            _tidy(v)
+    elif isinstance(node, list):
+        for v in node:
+            _tidy(v)
+
+
+def _schema(model, name: str, title: str) -> dict:
+    body = model.model_json_schema(schema_generator=_Schema)
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema",
+            "$id": f"https://softgrasp.invalid/schema/{name}-v{SUPPORTED_VERSION}.json",
+            "title": title, **body}
+
+
+def candidate_schema() -> dict:
+    """JSON Schema (draft 2020-12) of a candidate file, version 1.
+
+    It states what can be said of one file's text; the rest is checked on reading (files
+    that exist, unique ids, the gripper a candidate needs, meshes that load).
+    """
+    return _schema(CandidateFile, "candidates", f"softgrasp candidate file, version "
+                                                f"{SUPPORTED_VERSION}")
+
+
+def gripper_schema() -> dict:
+    """JSON Schema (draft 2020-12) of a gripper file, version 1."""
+    return _schema(GripperFile, "gripper", f"softgrasp gripper file, version "
+                                           f"{SUPPORTED_VERSION}")

@@ -1,0 +1,228 @@
+"""Every bad input of the suite, in one list (``BAD``): test_validate runs each through
+``softgrasp validate`` and ``softgrasp score``, test_schema through the JSON Schema.
+
+The cases come from the tables of test_config, test_cli and test_gripper (imported, not
+copied) and from the faults only a candidate's gripper shows. Each writes its files into a
+folder that holds ``obj.ply`` and ``box.stl`` (a 60 x 40 x 100 mm box about the origin) and
+``broken.ply`` (not a mesh); the candidate file is ``input.yaml``.
+"""
+
+from __future__ import annotations
+
+import textwrap
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import yaml
+
+import test_cli
+import test_config as tc
+import test_gripper
+
+INPUT = "input.yaml"
+
+
+@dataclass(frozen=True)
+class Bad:
+    """A bad input.
+
+    Attributes
+    ----------
+    name : str
+    build : callable
+        ``build(folder)`` writes the candidate file ``input.yaml`` (and what it names).
+    faulty : str
+        The file whose text is at fault, relative to the folder.
+    beyond_schema : str or None
+        Why a JSON Schema of that file cannot see the fault; None when it can.
+    """
+
+    name: str
+    build: Callable[[Path], None]
+    faulty: str = INPUT
+    beyond_schema: str | None = None
+
+
+def _text(text: str, files: dict | None = None) -> Callable[[Path], None]:
+    def build(folder: Path) -> None:
+        for name, content in (files or {}).items():
+            (folder / name).parent.mkdir(parents=True, exist_ok=True)
+            (folder / name).write_text(content)
+        (folder / INPUT).write_text(text)
+    return build
+
+
+def _bytes(data: bytes) -> Callable[[Path], None]:
+    return lambda folder: (folder / INPUT).write_bytes(data)
+
+
+JAW = {"grippers/jaw.yaml": tc.GRIPPER_FILE}
+POSE_HEADER = tc.HEADER.replace("gripper: {pad: {rectangle: [0.02, 0.03]}}",
+                                "gripper: grippers/jaw.yaml")
+BUNDLED_HEADER = tc.HEADER.replace("{pad: {rectangle: [0.02, 0.03]}}", "parallel-jaw")
+
+
+def _pose(pose: str, width: str = "width: 0.08\n", header: str = POSE_HEADER) -> str:
+    return tc.job_text(f"id: p\npose: {pose}\n{width}", header=header)
+
+
+def _contact(contact: str) -> str:
+    return tc.job_text(tc.good(), f"id: bad\ncontacts:\n  - {contact}\n")
+
+
+UNIT_LENGTH = "a unit length is not a JSON Schema rule"
+NON_FINITE = "NaN and infinity are numbers to a JSON Schema"
+NOT_READABLE = "the text is not a readable document"
+FILES = "files on disk are not in the text"
+GRIPPER = "what a candidate needs depends on its gripper, another document"
+ROTATION = "a proper rotation is not a JSON Schema rule"
+
+
+def _beyond(match: str) -> str | None:
+    """Why a fault a test_config table matches is beyond a schema (None: it is not)."""
+    rules = [("length", UNIT_LENGTH), ("finite", NON_FINITE), ("parallel", "two vectors' "
+             "angle is not a JSON Schema rule"), ("non-zero", UNIT_LENGTH),
+             ("determinant", ROTATION), ("orthonormal", ROTATION), ("last row", ROTATION),
+             ("invalid YAML", NOT_READABLE)]
+    return next((why for word, why in rules if word in match), None)
+
+
+BAD: list[Bad] = []
+
+# test_config's tables
+for units, match in tc.UNITS_ERRORS:
+    BAD.append(Bad(f"units-{units}", _text(tc.job_text(tc.good()).replace(
+        "units: m", f"units: {units}"))))
+for mass, match in tc.MASS_ERRORS:
+    BAD.append(Bad(f"mass-{mass}", _text(tc.job_text(tc.good()).replace(
+        "mass: 0.5", f"mass: {mass}")), beyond_schema=_beyond(match)))
+for contact, match in tc.CONTACT_PARAM_ERRORS:
+    BAD.append(Bad(f"contact-{contact}", _text(tc.HEADER + f"contact: {contact}\n"
+                                               + tc.candidates(tc.good())),
+                   beyond_schema=_beyond(match)))
+for gravity, match in tc.GRAVITY_ERRORS:
+    BAD.append(Bad(f"gravity-{gravity}", _text(tc.HEADER + f"gravity: {gravity}\n"
+                                               + tc.candidates(tc.good())),
+                   beyond_schema=_beyond(match)))
+for contact, field, match in tc.CONTACT_FIELD_ERRORS:
+    BAD.append(Bad(f"contact-field-{contact}", _text(_contact(contact)),
+                   beyond_schema=_beyond(match)))
+for q, match in tc.QUATERNION_ERRORS:
+    BAD.append(Bad(f"quaternion-{q}", _text(_pose(f"{{position: [0, 0, 0], quaternion: {q}}}"),
+                                            JAW), beyond_schema=_beyond(match)))
+for m, match in tc.MATRIX_ERRORS:
+    BAD.append(Bad(f"matrix-{m}", _text(_pose(f"{{matrix: {m}}}"), JAW),
+                   beyond_schema=_beyond(match)))
+for content, match in tc.GRIPPER_FILE_ERRORS:
+    BAD.append(Bad(f"gripper-file-{content!r}", _text(_pose(
+        "{position: [0, 0, 0], quaternion: [1, 0, 0, 0]}"), {"grippers/jaw.yaml": content}),
+        faulty="grippers/jaw.yaml", beyond_schema=_beyond(match)))
+
+# test_config's single cases
+GOOD = tc.job_text(tc.good())
+BAD += [
+    Bad("missing-version", _text(GOOD.replace("version: 1\n", ""))),
+    *[Bad(f"version-{v}", _text(GOOD.replace("version: 1", f"version: {v}")))
+      for v in ("2", "true", "'1'")],
+    Bad("unknown-top-key", _text(GOOD.replace("candidates:", "candidate:"))),
+    Bad("empty-file", _text("")),
+    Bad("not-a-mapping", _text("- 1\n- 2\n")),
+    Bad("candidates-not-a-list", _text(tc.HEADER + "candidates: {id: g001}\n")),
+    Bad("bad-yaml", _text("version: 1\nobject:\n  mesh: obj.ply\n mass: 0.5\n"),
+        beyond_schema=NOT_READABLE),
+    Bad("not-utf8", _bytes(b"version: 1\nobject: \xff\n"), beyond_schema=NOT_READABLE),
+    Bad("duplicate-key", _text(tc.HEADER.replace("mass: 0.5}", "mass: 0.5, mass: 5}")
+                               + tc.candidates(tc.good())),
+        beyond_schema="YAML 1.2 readers refuse duplicate keys before a schema sees them"),
+    Bad("billion-laughs", _text(tc.billion_laughs())),  # its keys are no candidate file's
+    Bad("missing-mesh", _text(GOOD.replace("mesh: obj.ply", "mesh: missing.stl")),
+        beyond_schema=FILES),
+    Bad("zero-normal", _text(tc.job_text(tc.good("a"), tc.good("b").replace(
+        "normal: [0, 1, 0]", "normal: [0, 0, 0]"))), beyond_schema=UNIT_LENGTH),
+    Bad("unknown-contact-key", _text(_contact("{point: [0, 0, 0], normals: [0, 1, 0]}"))),
+    Bad("missing-normal", _text(_contact("{point: [0, 0, 0]}"))),
+    Bad("unknown-candidate-key", _text(tc.job_text(tc.good("x") + "widht: 0.1\n"))),
+    Bad("candidate-without-id", _text(tc.job_text(tc.good(),
+                                                  textwrap.dedent(tc.TWO_PADS)))),
+    Bad("candidate-not-a-mapping", _text(tc.job_text(tc.good(), "[1, 2]"))),
+    Bad("duplicate-ids", _text(tc.job_text(tc.good("a"), tc.good("a"))),
+        beyond_schema="unique ids across items are not a JSON Schema rule"),
+    Bad("contacts-and-pose", _text(tc.job_text(tc.good("both") + "pose: {position: [0, 0, 0],"
+                                               " quaternion: [1, 0, 0, 0]}\nwidth: 0.1\n"))),
+    Bad("neither-contacts-nor-pose", _text(tc.job_text("id: neither\n"))),
+    Bad("width-with-contacts", _text(tc.job_text(tc.good("w") + "width: 0.1\n"))),
+    Bad("zero-gravity-direction", _text(tc.job_text(tc.good("h")
+                                                    + "gravity_direction: [0, 0, 0]\n")),
+        beyond_schema=UNIT_LENGTH),
+    Bad("pose-without-width", _text(_pose("{position: [0, 0, 0], quaternion: [1, 0, 0, 0]}",
+                                          width=""), JAW)),
+    Bad("pose-zero-width", _text(_pose("{position: [0, 0, 0], quaternion: [1, 0, 0, 0]}",
+                                       width="width: 0\n"), JAW)),
+    Bad("pose-both-forms", _text(_pose("{position: [0, 0, 0], quaternion: [1, 0, 0, 0], "
+                                       "matrix: [[1]]}"), JAW)),
+    Bad("pose-without-fingers", _text(_pose("{position: [0, 0, 0], quaternion: [1, 0, 0, 0]}",
+                                            header=tc.HEADER)), beyond_schema=GRIPPER),
+    Bad("contact-without-any-pad", _text(tc.job_text(tc.good(), header=tc.HEADER.replace(
+        "gripper: {pad: {rectangle: [0.02, 0.03]}}\n", ""))), beyond_schema=GRIPPER),
+    # the defect of issue 9: validate passed it, score failed it ("no pad shape")
+    Bad("contact-without-pad-on-a-bundled-gripper",
+        _text(tc.job_text(tc.good(), header=BUNDLED_HEADER)), beyond_schema=GRIPPER),
+    Bad("contact-without-pad-on-a-gripper-file", _text(tc.job_text(tc.good(),
+                                                                   header=POSE_HEADER), JAW),
+        beyond_schema=GRIPPER),
+    Bad("width-above-max-width", _text(_pose(
+        "{position: [0, 0, 0.2], quaternion: [1, 0, 0, 0]}", "width: 0.1\n",
+        header=BUNDLED_HEADER)), beyond_schema=GRIPPER),
+    Bad("missing-gripper-file", _text(tc.job_text(tc.good(), header=tc.HEADER.replace(
+        "{pad: {rectangle: [0.02, 0.03]}}", "no/such.yaml"))), beyond_schema=FILES),
+    Bad("unknown-bundled-gripper", _text(tc.job_text(tc.good(), header=tc.HEADER.replace(
+        "{pad: {rectangle: [0.02, 0.03]}}", "no-such-gripper-name"))),
+        beyond_schema="a bundled name and a path are both strings"),
+    Bad("inline-gripper-unknown-key", _text(tc.job_text(tc.good(), header=tc.HEADER.replace(
+        "gripper: {pad:", "gripper: {pads:")))),
+    # read as YAML 1.2 reads it: 1:30 is a string (YAML 1.1 made it the integer 90)
+    Bad("sexagesimal-gravity", _text(tc.HEADER + "gravity: 1:30\n" + tc.candidates(tc.good()))),
+    # and yes is a string (YAML 1.1 made it true)
+    Bad("yes-mass", _text(GOOD.replace("mass: 0.5", "mass: yes"))),
+]
+
+
+# test_cli's whole-file table, on its own document
+def _cli_doc(change) -> Callable[[Path], None]:
+    def build(folder: Path) -> None:
+        if isinstance(change, str):
+            (folder / INPUT).write_text(change)
+            return
+        doc = test_cli.box_doc(Path("box.stl"), [{"id": "sym", "contacts": test_cli.pair(0.0)}])
+        change(doc)
+        (folder / INPUT).write_text(yaml.safe_dump(doc, sort_keys=False))
+    return build
+
+
+_CLI_BEYOND = {"bad-yaml": NOT_READABLE, "missing-mesh": FILES,
+               "unreadable-mesh": "whether a file holds a mesh is found by loading it",
+               "nan-mass": NON_FINITE, "inf-f_max": NON_FINITE}
+for name, (change, _) in test_cli.WHOLE_FILE_ERRORS.items():
+    BAD.append(Bad(f"cli-{name}", _cli_doc(change), beyond_schema=_CLI_BEYOND.get(name)))
+
+
+# test_gripper's gripper file table: a copy of the bundled parallel jaw, changed
+def _gripper_doc(change) -> Callable[[Path], None]:
+    def build(folder: Path) -> None:
+        test_gripper.jaw_copy(folder, change)
+        cands = [{"id": "top", "pose": {"position": [0.0, 0.0, 0.025],
+                                        "quaternion": test_gripper.TOP}, "width": 0.08}]
+        doc = test_gripper.job(folder / "box.stl", cands, gripper="my-jaw.yaml")
+        (folder / INPUT).write_text(yaml.safe_dump(doc, sort_keys=False))
+    return build
+
+
+_GRIPPER_BEYOND = {"non-unit-closing": UNIT_LENGTH, "zero-closing": UNIT_LENGTH,
+                   "pad-axis-not-orthogonal": "two vectors' angle is not a JSON Schema rule",
+                   "missing-link-mesh": FILES, "bad-palm-quaternion": UNIT_LENGTH}
+for name, (change, _, _) in test_gripper.GRIPPER_ERRORS.items():
+    BAD.append(Bad(f"gripper-{name}", _gripper_doc(change), faulty="my-jaw.yaml",
+                   beyond_schema=_GRIPPER_BEYOND.get(name)))
+
+assert len({b.name for b in BAD}) == len(BAD), "case names must be unique"
