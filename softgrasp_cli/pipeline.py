@@ -7,20 +7,21 @@ A candidate that fails becomes a record with ``status: error``; the batch goes o
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Iterable, Iterator
 
 import numpy as np
 
 from .contact import pads
-from .contact.gripper import Gripper, GripperError, gripper_from_mapping, placements
-from .input.config import Candidate, ContactParams, InputError, Job, PadSpec, load_job
+from .contact.gripper import Gripper, placements
+from .input import Candidate, ContactParams, InputError, Job, build_gripper, load_job, pad_shape
 from .contact.mesh import MeshError, PreparedMesh, load_mesh
 from .frames import pad_frame
 from .contact.patch import press_pad
-from .quality import ferrari_canny, grasp_quality, linearised_quality, max_weight
+from .quality import ferrari_canny, grasp_quality, holding_forces, linearised_quality, max_weight
 from .output.records import FingerRecord, GraspRecord, Status
+from .reasons import Reason
 from .contact.patch import Patch
 
 log = logging.getLogger(__name__)
@@ -28,6 +29,10 @@ log = logging.getLogger(__name__)
 #: Finger links are checked this far (m) short of where their pad touches: resting on the
 #: surface is contact, not collision; well below any pad's soft layer.
 COLLISION_CLEARANCE = 1e-6
+
+#: Meridians of the polyhedral friction sets of the holding forces (docs/holding.md): a gap
+#: of 3.7 % of mu to the exact ellipsoid (1.9 % for point contacts).
+HOLDING_EDGES = 16
 
 
 @dataclass(frozen=True, slots=True)
@@ -103,18 +108,13 @@ class MeshCache:
         return self._meshes[key]
 
 
-def pad_shape(spec: PadSpec) -> pads.PadShape:
-    """The ``PadShape`` of a pad given in a candidate file."""
-    return pads.from_spec(spec.shape, spec.size)
-
-
 def scene_for(job: Job, cache: MeshCache | None = None, compare: Comparisons = Comparisons()) -> Scene:
-    """Prepare the mesh and shared parameters of a job.
+    """Prepare the mesh, the gripper and the shared parameters of a job.
 
     Raises
     ------
     InputError
-        The mesh cannot be loaded.
+        The mesh or a gripper's link mesh cannot be loaded, or a link has no centred pad.
     """
     cache = cache or MeshCache()
     try:
@@ -127,15 +127,7 @@ def scene_for(job: Job, cache: MeshCache | None = None, compare: Comparisons = C
         com = mesh.center_of_mass
         warnings = mesh.warnings
     pad = pad_shape(job.gripper.pad) if job.gripper.pad is not None else None
-    gripper = None
-    if job.gripper.mapping is not None:
-        where = job.gripper.path or job.source
-        base = Path(job.gripper.path).parent if job.gripper.path else _folder(job.source)
-        try:
-            gripper = gripper_from_mapping(job.gripper.mapping, base)
-        except GripperError as exc:
-            field = exc.field if job.gripper.path else f"gripper.{exc.field}"
-            raise InputError(where, None, field, exc.message) from exc
+    gripper = build_gripper(job.gripper, job.source, cache.get) if job.gripper.has_fingers else None
     com = np.asarray(com, float)
     length = compare.torque_length
     if length is None:
@@ -143,18 +135,13 @@ def scene_for(job: Job, cache: MeshCache | None = None, compare: Comparisons = C
     return Scene(mesh, job.contact, job.object.mass, job.gravity, com, pad, gripper, compare, length, warnings)
 
 
-def _folder(source) -> Path:
-    return Path(source).parent if str(source) != "<stdin>" else Path.cwd()
-
-
 def contact_patches(scene: Scene, candidate: Candidate) -> list[tuple[Patch, np.ndarray, np.ndarray]]:
     """Press every pad of an explicit-contact candidate; ``(patch, normal, t1)`` per finger."""
     c = scene.contact
     out = []
-    for k, contact in enumerate(candidate.contacts):
+    for contact in candidate.contacts:
+        # the job's checks (input.fit) saw that each contact has a pad, its own or the file's
         pad = pad_shape(contact.pad) if contact.pad is not None else scene.pad
-        if pad is None:
-            raise ValueError(f"contacts[{k}]: no pad shape: give gripper.pad or contacts[{k}].pad")
         patch = press_pad(
             scene.mesh, contact.point, contact.normal, pad, c.h_max,
             pad_axis=contact.pad_axis, press=c.press, stiffness=c.stiffness, f_max=c.f_max,
@@ -171,11 +158,7 @@ def pose_patches(scene: Scene, candidate: Candidate) -> tuple[list[tuple[Patch, 
     where it has closed fully); the pad's own press into the object is the soft layer's,
     not a collision. The palm is checked at the pose.
     """
-    gripper, c, mesh = scene.gripper, scene.contact, scene.mesh
-    if gripper is None:
-        raise ValueError("pose candidates need a gripper with fingers; none is configured")
-    if gripper.max_width is not None and candidate.width > gripper.max_width * (1 + 1e-9):
-        raise ValueError(f"width {candidate.width} m exceeds the gripper's max_width {gripper.max_width} m")
+    gripper, c, mesh = scene.gripper, scene.contact, scene.mesh  # the gripper and width fit (input.fit)
     out, hits = [], []
     if gripper.palm is not None and mesh.bvh.collides_with(gripper.palm.bvh, candidate.pose):
         hits.append("palm")
@@ -198,13 +181,21 @@ def pose_patches(scene: Scene, candidate: Candidate) -> tuple[list[tuple[Patch, 
 
 
 def score_candidate(scene: Scene, candidate: Candidate) -> GraspRecord:
-    """Score one candidate; exceptions become ``status: error`` records."""
+    """Score one candidate; exceptions become ``status: error`` records.
+
+    An ``InputError`` (the candidate cannot be prepared) has ``reason_code``
+    ``INVALID_INPUT``; any other exception is a fault of softgrasp, ``INTERNAL_ERROR``.
+    """
     try:
         return _score(scene, candidate)
+    except InputError as exc:
+        log.debug("candidate %s is invalid", candidate.id, exc_info=True)
+        return GraspRecord(id=candidate.id, status=Status.ERROR, reason_code=Reason.INVALID_INPUT,
+                           error=str(exc), warnings=scene.warnings)
     except Exception as exc:  # one bad candidate never takes down the batch
         log.debug("candidate %s failed", candidate.id, exc_info=True)
-        return GraspRecord(id=candidate.id, status=Status.ERROR, error=f"{type(exc).__name__}: {exc}",
-                           warnings=scene.warnings)
+        return GraspRecord(id=candidate.id, status=Status.ERROR, reason_code=Reason.INTERNAL_ERROR,
+                           error=f"{type(exc).__name__}: {exc}", warnings=scene.warnings)
 
 
 def _score(scene: Scene, candidate: Candidate) -> GraspRecord:
@@ -217,13 +208,14 @@ def _score(scene: Scene, candidate: Candidate) -> GraspRecord:
     fingers = tuple(_finger(p, c) for p, _, _ in patches)
     missing = [str(k + 1) for k, (p, _, _) in enumerate(patches) if not p.in_contact]
     if hits or missing:
-        status = Status.COLLISION if hits else Status.NO_CONTACT
-        reason = (f"in collision with the object: {', '.join(hits)}" if hits
-                  else f"finger {', '.join(missing)} touches nothing")
+        status, code = (Status.COLLISION, Reason.COLLISION) if hits else (Status.NO_CONTACT, Reason.NO_CONTACT)
+        # no commas in free text: a reader that splits CSV lines on them stays aligned
+        reason = (f"in collision with the object: {' and '.join(hits)}" if hits
+                  else "; ".join(f"finger {k} touches nothing" for k in missing))
         return GraspRecord(
             id=candidate.id, status=status, q=0.0, q_lower=0.0, q_upper=0.0, mg=mg, stable=False,
             margin=-mg, max_weight=0.0 if candidate.gravity_direction is not None else None,
-            fingers=fingers, reason=reason, warnings=scene.warnings,
+            fingers=fingers, reason=reason, reason_code=code, warnings=scene.warnings,
         )
     grasp = dict(
         points=np.array([p.cop for p, _, _ in patches]),
@@ -232,10 +224,15 @@ def _score(scene: Scene, candidate: Candidate) -> GraspRecord:
         mu=c.mu, center=scene.center_of_mass,
     )
     quality = grasp_quality(**grasp, f_max=c.f_max, gws=c.gws)
-    weight = None
+    t1 = np.array([t for _, _, t in patches])
+    weight, holding, warnings = None, None, scene.warnings
     if candidate.gravity_direction is not None:
         weight = max_weight(candidate.gravity_direction, **grasp, f_max=c.f_max, gws=c.gws)
-    t1 = np.array([t for _, _, t in patches])
+        if weight >= mg:
+            holding, note = _holding(candidate.gravity_direction, mg, grasp, t1, c)
+            warnings += (note,) if note else ()
+            if holding is not None:
+                fingers = tuple(_with_holding(f, holding, k) for k, f in enumerate(fingers))
     compare = scene.compare
     q_lin = linearised_quality(**grasp, t1=t1, f_max=c.f_max, edges=compare.edges, gws=c.gws) if compare.linearised else None
     epsilon = None
@@ -246,9 +243,28 @@ def _score(scene: Scene, candidate: Candidate) -> GraspRecord:
         id=candidate.id, status=Status.OK, q=quality.q, q_lower=quality.q_lower, q_upper=quality.q_upper,
         mg=mg, stable=bool(quality.q > mg), margin=quality.q - mg,
         worst_gravity=tuple(float(v) for v in quality.worst_gravity),
-        max_weight=weight, q_linearised=q_lin, epsilon=epsilon,
-        fingers=fingers, reason=quality.reason, warnings=scene.warnings,
+        max_weight=weight, holding_gap=holding.gap if holding is not None else None,
+        q_linearised=q_lin, epsilon=epsilon,
+        fingers=fingers, reason=quality.reason, reason_code=quality.reason_code, warnings=warnings,
     )
+
+
+def _holding(direction, mg, grasp, t1, c):
+    """Holding forces for a weight the exact sets hold, or None with a warning saying why."""
+    try:
+        holding = holding_forces(direction, mg, **grasp, t1=t1, f_max=c.f_max, gws=c.gws,
+                                 edges=HOLDING_EDGES)
+    except ArithmeticError as exc:
+        return None, f"no holding forces: {exc}"
+    if holding is None:
+        return None, (f"no holding forces: the weight needs more friction than the {HOLDING_EDGES}-edge "
+                      "polyhedral friction sets give")
+    return holding, None
+
+
+def _with_holding(finger: FingerRecord, holding, k: int) -> FingerRecord:
+    return replace(finger, hold_f_n=float(holding.f_n[k]),
+                   hold_f_t=tuple(float(v) for v in holding.f_t[k]), hold_tau=float(holding.tau[k]))
 
 
 def _finger(patch: Patch, c: ContactParams) -> FingerRecord:
@@ -256,17 +272,6 @@ def _finger(patch: Patch, c: ContactParams) -> FingerRecord:
     force = c.stiffness * patch.volume if c.stiffness is not None else None
     cop = tuple(float(v) for v in patch.cop) if patch.in_contact else None
     return FingerRecord(e_n=float(e_n), contact_area=patch.contact_area, force=force, cop=cop, depth=patch.depth)
-
-
-def score_job(job: Job, cache: MeshCache | None = None, compare: Comparisons = Comparisons()) -> Iterator[GraspRecord]:
-    """Records of every candidate of a job, in input order.
-
-    Raises
-    ------
-    InputError
-        Whole-file problems (the mesh or the gripper cannot be loaded).
-    """
-    yield from score_jobs([job], scenes={0: scene_for(job, cache, compare)})
 
 
 def prepare_scenes(jobs, cache: MeshCache | None = None, compare: Comparisons = Comparisons()) -> dict:
@@ -279,6 +284,39 @@ def prepare_scenes(jobs, cache: MeshCache | None = None, compare: Comparisons = 
     """
     cache = cache or MeshCache()
     return {j: scene_for(job, cache, compare) for j, job in enumerate(jobs)}
+
+
+def prepare(paths: Iterable, overrides: Iterable[str] = (), compare: Comparisons = Comparisons(),
+            *, meshes: bool = True) -> tuple[list, dict]:
+    """Everything scoring does before it presses the first pad: read and check every file
+    (each candidate against its gripper too), then load every mesh and gripper.
+
+    ``softgrasp validate`` and ``softgrasp score`` both run it, so a file one accepts the
+    other accepts, and a candidate one rejects the other rejects with the same message.
+
+    Parameters
+    ----------
+    paths : iterable of str or Path
+        Candidate files (``-`` for stdin).
+    overrides : iterable of str
+        ``key=value`` items applied to every file.
+    compare : Comparisons
+    meshes : bool
+        Also load the meshes and grippers (the scenes); without, the scenes are empty.
+
+    Returns
+    -------
+    jobs : list of Job
+    scenes : dict
+        Scenes by job position (``prepare_scenes``).
+
+    Raises
+    ------
+    InputError
+        The first fault of a whole file.
+    """
+    jobs = [load_job(p, overrides) for p in paths]
+    return jobs, prepare_scenes(jobs, compare=compare) if meshes else {}
 
 
 def score_jobs(jobs, workers: int = 1, skip: int = 0, scenes: dict | None = None,
@@ -332,8 +370,8 @@ def score(paths: Iterable, overrides: Iterable[str] = (), workers: int = 1,
     compare : Comparisons
         Classical measures to add to each record.
     """
-    jobs = [load_job(p, overrides) for p in paths]
-    yield from score_jobs(jobs, workers, scenes=prepare_scenes(jobs, compare=compare), compare=compare)
+    jobs, scenes = prepare(paths, overrides, compare)
+    yield from score_jobs(jobs, workers, scenes=scenes, compare=compare)
 
 
 class _Context:
@@ -346,7 +384,8 @@ class _Context:
         j, k = task
         candidate = self.jobs[j].candidates[k]
         if isinstance(candidate, InputError):
-            return GraspRecord(id=_error_id(candidate), status=Status.ERROR, error=str(candidate))
+            return GraspRecord(id=_error_id(candidate), status=Status.ERROR,
+                               reason_code=Reason.INVALID_INPUT, error=str(candidate))
         if j not in self.scenes:
             self.scenes[j] = scene_for(self.jobs[j], self.cache, self.compare)
         return score_candidate(self.scenes[j], candidate)

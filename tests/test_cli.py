@@ -2,7 +2,7 @@
 errors and exit codes, ``validate``, ``schema``, help, ``--set``.
 
 Expected values come from outside the code under test: the closed form of two opposed pads
-placed symmetrically about the centre of mass (DESIGN.md, L-infinity:
+placed symmetrically about the centre of mass (L-infinity budget, docs/quality.md:
 ``Q = mu f_max / sqrt(mu^2 + 1/4)``), the paper's Fig. 10 ordering, an uninterrupted run of
 the same batch, the same file written another way (``--set`` vs. the file itself).
 """
@@ -23,22 +23,21 @@ import time
 from pathlib import Path
 
 import pytest
+import trimesh
 import yaml
 from click.testing import CliRunner
 
 from softgrasp_cli.cli.main import cli
 
-trimesh = pytest.importorskip("trimesh")
-
 ROOT = Path(__file__).resolve().parents[1]
 CAN = ROOT / "meshes" / "objects" / "robosuite_can.ply"
 BAR_EXAMPLE = ROOT / "configs" / "examples" / "bar_fig10.yaml"
 
-MU, F_MAX = 0.8, 15.0  # the defaults (configs/defaults.yaml)
+MU, F_MAX = 0.8, 15.0  # the defaults (softgrasp_cli/data/defaults.yaml)
 
 
 def q_symmetric(mu: float, f_max: float = F_MAX) -> float:
-    """Q of two opposed pads symmetric about the centre of mass (DESIGN.md, L-infinity)."""
+    """Q of two opposed pads symmetric about the centre of mass (L-infinity budget)."""
     return mu * f_max / math.sqrt(mu * mu + 0.25)
 
 
@@ -156,30 +155,44 @@ def test_stdin_mesh_path_is_relative_to_the_working_directory(box, tmp_path, mon
     assert result.stdout == ""
 
 
-@pytest.mark.skipif(shutil.which("bash") is None or shutil.which("awk") is None,
-                    reason="needs bash and awk")
-def test_pipeline_through_awk_and_sort(tmp_path):
-    """The paper's Fig. 10 bar: Q falls as the grasp moves out from the centre of mass."""
+#: Reads CSV on stdin with the csv module and prints "id<TAB>q" for the stable rows.
+STABLE_IDS_AND_Q = ("import csv, sys\n"
+                    "for row in csv.DictReader(sys.stdin):\n"
+                    "    if row['stable'] == 'true':\n"
+                    "        print(row['id'], row['q'], sep='\\t')\n")
+
+
+@pytest.mark.skipif(shutil.which("bash") is None, reason="needs bash")
+def test_pipeline_through_a_csv_reader_and_sort(tmp_path):
+    """The paper's Fig. 10 bar: Q falls as the grasp moves out from the centre of mass.
+
+    The bar's file gains a candidate whose id holds a comma and a quote, and one whose error
+    text holds commas: a reader that split lines on commas would misplace their columns.
+    """
+    doc = yaml.safe_load(BAR_EXAMPLE.read_text())
+    doc["object"]["mesh"] = str((BAR_EXAMPLE.parent / doc["object"]["mesh"]).resolve())
+    doc["candidates"].insert(1, {"id": 'at 0, "centre"', "contacts": doc["candidates"][0]["contacts"]})
+    doc["candidates"].append({"id": "bad", "contacts": [{"point": [0, 0.05, 0], "normal": [0, 0, 0]},
+                                                       {"point": [0, -0.05, 0], "normal": [0, 1, 0]}]})
+    source = write_yaml(tmp_path / "bar.yaml", doc)
     cmd = shlex.join(softgrasp_argv("score", "-"))
-    awk = ("NR == 1 {for (i = 1; i <= NF; i++) col[$i] = i; next} "
-           "{n++} $col[\"stable\"] == \"true\" {s++} "
-           "$col[\"id\"] == \"d000mm\" {q = $col[\"q\"]} "
-           "END {printf \"%d %d %.12f\\n\", n, s, q}")
+    reader = shlex.join([sys.executable, "-c", STABLE_IDS_AND_Q])
     rows = tmp_path / "rows.csv"
-    # from stdin, the file's relative mesh path starts from the working directory
-    script = (f"set -o pipefail; {cmd} < {BAR_EXAMPLE.name} "
-              f"| tee {shlex.quote(str(rows))} | awk -F, {shlex.quote(awk)}")
+    script = (f"set -o pipefail; {cmd} < {shlex.quote(str(source))} "
+              f"| tee {shlex.quote(str(rows))} | {reader} | sort -t \"$(printf '\\t')\" -k2,2 -g -r")
     proc = subprocess.run(["bash", "-c", script], capture_output=True, text=True, env=env(),
-                          cwd=BAR_EXAMPLE.parent, timeout=120)
+                          cwd=tmp_path, timeout=120)
     assert proc.returncode == 0, proc.stderr
-    n, stable, q = proc.stdout.split()
-    assert int(n) == 8
-    assert float(q) == pytest.approx(q_symmetric(0.8), rel=1e-6)  # 12.72 N
+    stable = [line.split("\t") for line in proc.stdout.splitlines()]
     # m g = 4.9 N: the grasps out to 6 cm hold the bar (Q 12.7, 8.6, 6.4, 5.1 N), 8 cm and beyond do not
-    assert int(stable) == 4
-    by_q = subprocess.run(["bash", "-c", "tail -n +2 rows.csv | sort -t, -k3,3 -g -r | cut -d, -f1"],
-                          capture_output=True, text=True, cwd=tmp_path, timeout=30)
-    assert by_q.stdout.split() == [f"d{d:03d}mm" for d in range(0, 160, 20)]
+    assert [i for i, _ in stable][2:] == ["d020mm", "d040mm", "d060mm"]
+    assert sorted(i for i, _ in stable[:2]) == sorted(['at 0, "centre"', "d000mm"])
+    assert float(stable[0][1]) == pytest.approx(q_symmetric(0.8), rel=1e-6)  # 12.72 N
+    # every row has the header's width, quoted fields and all
+    table = list(csv.reader(io.StringIO(rows.read_text())))
+    assert {len(row) for row in table} == {len(table[0])}
+    bad = dict(zip(table[0], table[-1]))
+    assert bad["status"] == "error" and bad["reason_code"] == "invalid_input" and "," in bad["error"]
 
 
 def test_json_is_a_list_in_input_order(box, tmp_path):
@@ -621,3 +634,54 @@ def test_every_command_has_help():
         result = invoke(name, "--help")
         assert result.exit_code == 0 and "Usage: " in result.stdout, name
     assert invoke("--version").stdout.startswith("softgrasp, version ")
+
+
+# --------------------------------------------------------------------------------------
+# Exit codes: one table (cli.main.EXIT_CODES), one line on stderr
+
+
+def test_each_error_kind_exits_2_with_one_line(box, tmp_path, monkeypatch):
+    from softgrasp_cli import errors
+
+    path = write_yaml(tmp_path / "sym.yaml", box_doc(box, [{"id": "sym", "contacts": pair(0.0)}]))
+    kinds = [errors.InputError(path, None, "object.mass", "must be > 0, got -1"),
+             errors.MeshError(box, "cannot read mesh"),
+             errors.GripperError("fingers[0].pad", "unknown pad shape"),
+             errors.OutputError("out.csv: cannot write: No space left on device")]
+    for exc in kinds:
+        def fail(*args, exc=exc, **kwargs):
+            raise exc
+
+        monkeypatch.setattr("softgrasp_cli.cli.score.prepare", fail)
+        result = invoke("score", path)
+        assert result.exit_code == 2, (exc, result.output)
+        assert result.stderr == f"softgrasp: error: {exc}\n"
+        assert result.stdout == ""
+
+
+def test_a_new_kind_is_one_entry_in_the_table(box, tmp_path, monkeypatch):
+    """As a later issue will add Ctrl-C (130) and unexpected errors: the table is all it takes."""
+    from softgrasp_cli.cli import main
+    from softgrasp_cli.errors import OutputError
+
+    class Locked(OutputError):
+        pass
+
+    assert main.exit_code(Locked("locked")) == 2  # found along the class hierarchy
+    assert main.exit_code(ValueError("not ours")) is None
+    path = write_yaml(tmp_path / "sym.yaml", box_doc(box, [{"id": "sym", "contacts": pair(0.0)}]))
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    with monkeypatch.context() as patch:
+        patch.setattr("softgrasp_cli.cli.score.prepare", interrupted)
+        patch.setitem(main.EXIT_CODES, KeyboardInterrupt, 130)
+        result = invoke("score", path)
+        assert result.exit_code == 130 and result.stderr == ""
+    # a catch-all entry leaves click's own exits and the more specific entries alone
+    monkeypatch.setitem(main.EXIT_CODES, Exception, 3)
+    assert invoke("score", path).exit_code == 0
+    assert invoke("score", path, "--fail-on", "unstable", "--set", "object.mass=2").exit_code == 1
+    assert invoke("score", path, "--edges", "1").exit_code == 2
+    assert invoke("score", path, "-o", tmp_path / "no" / "out.csv").exit_code == 2

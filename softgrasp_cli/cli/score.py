@@ -4,15 +4,21 @@ from __future__ import annotations
 
 import logging
 import sys
-from pathlib import Path
 
 import click
 
-from ..output import writers as io
-from ..input.config import InputError, load_job
-from ..pipeline import Comparisons, candidate_id, prepare_scenes, score_jobs
+from ..errors import OutputError
+from ..output import writers
+from ..pipeline import Comparisons, candidate_id, prepare, score_jobs
 from ..output.records import Status
 from . import options
+
+log = logging.getLogger(__name__)
+
+
+class ConditionMet(Exception):
+    """A ``--fail-on`` condition was met: not an error, the records are all written; the
+    command group exits with its code (``main.EXIT_CODES``)."""
 
 
 @click.command()
@@ -26,7 +32,8 @@ from . import options
               help="Worker processes; the output is the same for any number.")
 @click.option("--resume", is_flag=True,
               help="Continue an interrupted JSON Lines run (-o FILE.jsonl): score only ids not yet in it.")
-@click.option("--overwrite", is_flag=True, help="Replace an existing output file.")
+@click.option("--overwrite", is_flag=True,
+              help="Replace an existing output file (a pipe or a device is written into without it).")
 @click.option("--fail-on", "fail_on", multiple=True, type=click.Choice(["unstable", "error"]),
               help="Exit 1 when a candidate is unstable (not ok, or q <= mg) or has status error (repeatable).")
 @click.option("--progress/--no-progress", default=None,
@@ -47,7 +54,8 @@ def score(ctx, files, output, fmt, overrides, workers, resume, overwrite, fail_o
     """Score every candidate of FILES (YAML or JSON; '-' reads stdin).
 
     Records come in input order, one per candidate. Exit status: 0 done, 1 a --fail-on
-    condition was met, 2 bad usage or a whole file that cannot be read.
+    condition was met, 2 bad usage or a whole input or output that cannot be used.
+    -o into a named pipe or a device (/dev/null, /dev/stdout) streams into it.
 
     \b
     Examples:
@@ -57,64 +65,63 @@ def score(ctx, files, output, fmt, overrides, workers, resume, overwrite, fail_o
       softgrasp score bottle.yaml --set contact.press=force --set contact.stiffness=2e7
       softgrasp score batch.yaml -o run.jsonl --resume
       softgrasp score batch.yaml --fail-on unstable > /dev/null || echo "some grasp slips"
+      softgrasp score batch.yaml --format jsonl | jq -r '.reason_code // empty' | sort | uniq -c
     """
-    out_path = None if output == "-" else Path(output)
     fmt = _format(output, fmt)
-    if resume and (out_path is None or fmt != "jsonl"):
+    target = writers.output_target(output)  # an unusable -o fails before any work
+    if resume and (target.kind != "file" or fmt != "jsonl"):
         raise click.BadParameter("--resume continues a JSON Lines file: give -o FILE.jsonl", param_hint="--resume")
-    if out_path is not None and out_path.exists() and not (resume or overwrite):
-        raise click.UsageError(f"{out_path} already exists. Use --overwrite to replace it, or --resume to continue it.")
+    if target.exists and not (resume or overwrite):  # pipes and devices replace nothing
+        raise click.UsageError(f"{target.name} already exists. Use --overwrite to replace it, or --resume to continue it.")
     comparisons = Comparisons(linearised="linearised" in compare, ferrari_canny="ferrari-canny" in compare,
                               edges=edges, soft_samples=soft_samples, torque_length=torque_length)
-    try:
-        jobs = [load_job(f, overrides) for f in files]
-        # every mesh and gripper is loaded before any output: a bad one costs no half-file
-        scenes = prepare_scenes(jobs, compare=comparisons)
-    except InputError as exc:
-        raise click.UsageError(str(exc)) from exc
+    # every file, mesh and gripper is checked before any output: a bad one costs no half-file
+    jobs, scenes = prepare(files, overrides, comparisons)
+    if quiet:
+        logging.getLogger("softgrasp_cli").setLevel(logging.ERROR)
+    for j, job in enumerate(jobs):
+        log.info("%s: %d candidates, %d invalid", job.source, len(job.candidates), len(job.errors))
+        for warning in scenes[j].warnings:  # also in every record of the file
+            log.warning("%s: %s", job.source, warning)
     total = sum(len(job.candidates) for job in jobs)
-    done = _already_written(out_path, jobs) if resume and out_path.exists() else 0
+    done = _already_written(target, jobs) if resume and target.exists else 0
     n_fingers = max((_finger_count(job) for job in jobs), default=0)
     show = progress if progress is not None else sys.stderr.isatty()
     if quiet or ctx.find_root().params.get("quiet"):
         show = False
-    if quiet:
-        logging.getLogger("softgrasp_cli").setLevel(logging.ERROR)
 
     failed = set()
-    try:
-        with io.open_writer(output, fmt, n_fingers=n_fingers, append=resume) as writer:
-            records = score_jobs(jobs, workers=workers, skip=done, scenes=scenes, compare=comparisons)
-            with click.progressbar(length=total - done, label="scoring", file=sys.stderr,
-                                   hidden=not show) as bar:
-                for record in records:
-                    writer.write(record)
-                    bar.update(1)
-                    if record.status is Status.ERROR:
-                        failed.add("error")
-                    if not record.stable:
-                        failed.add("unstable")
-    except InputError as exc:
-        raise click.UsageError(str(exc)) from exc
+    with writers.open_writer(output, fmt, n_fingers=n_fingers, append=resume) as writer:
+        records = score_jobs(jobs, workers=workers, skip=done, scenes=scenes, compare=comparisons)
+        with click.progressbar(length=total - done, label="scoring", file=sys.stderr,
+                               hidden=not show) as bar:
+            for record in records:
+                writer.write(record)
+                bar.update(1)
+                if record.status is Status.ERROR:
+                    failed.add("error")
+                if not record.stable:
+                    failed.add("unstable")
+    log.info("wrote %d records to %s (%d already there)", total - done, writer.name, done)
     if failed & set(fail_on):
-        ctx.exit(1)
+        raise ConditionMet()
 
 
-def _already_written(path, jobs) -> int:
+def _already_written(target, jobs) -> int:
     """How many leading records a JSON Lines file already holds for these jobs."""
     try:
-        written = io.read_jsonl_id_list(path)
+        written = writers.read_jsonl_id_list(target.path)
     except ValueError as exc:
-        raise click.UsageError(f"cannot --resume: {exc}") from exc
+        raise OutputError(f"cannot --resume: {exc}") from exc
     expected = [candidate_id(c) for job in jobs for c in job.candidates]
     if written != expected[: len(written)]:
-        raise click.UsageError(f"cannot --resume: {path} does not hold the first records of these files, in order")
+        raise OutputError(f"cannot --resume: {target.name} does not hold the first records of these files, in order")
     return len(written)
 
 
 def _format(output, fmt):
     try:
-        return io.format_from_path(output, fmt)
+        return writers.format_from_path(output, fmt)
     except ValueError as exc:
         raise click.BadParameter(str(exc), param_hint="-o/--format") from exc
 

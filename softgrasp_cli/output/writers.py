@@ -4,44 +4,77 @@ Data form: one ``GraspRecord`` per candidate in, one row / object / line per rec
 in the order written. JSON values are plain (numpy scalars and arrays, enums and tuples
 become numbers, strings and lists; a non-finite float becomes null, JSON having no NaN).
 CSV floats are written with ``repr`` so they read back exactly; an empty cell is None.
+The columns and fields are documented in docs/output.md.
 
-Whole files (CSV, JSON) given as a path are written atomically: into a temporary file in
-the same folder, fsync'ed, then renamed over the target, so an interrupted run leaves the
-old file or none, never half of one. JSON Lines is written and flushed record by record
-(so that ``--resume`` can continue it); to stdout every format streams.
+Where records go (``output_target``): ``-`` is standard output; a named pipe or a character
+device (``/dev/null``, a terminal, ``/dev/stdout``) is streamed into, never replaced; a
+regular file, or a new one, is written in place of its real path (symlinks followed, so a
+link stays a link). Whole files (CSV, JSON) are written there atomically: into a temporary
+file in the same folder, fsync'ed, then renamed over the target, so an interrupted run
+leaves the old file or none, never half of one. JSON Lines is written and flushed record by
+record (so that ``--resume`` can continue it). An output that cannot be written raises
+``errors.OutputError`` naming the path.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import enum
 import functools
 import json
 import math
 import os
+import re
 import secrets
+import stat
 import sys
-from dataclasses import fields, is_dataclass
+from dataclasses import dataclass, fields, is_dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ..errors import OutputError
 from .records import FingerRecord, GraspRecord
 
 __all__ = ["FORMATS", "CSV_COLUMNS", "FINGER_COLUMNS", "to_jsonable", "record_to_dict",
-           "csv_header", "csv_row", "format_from_path", "open_writer", "RecordWriter",
+           "csv_header", "csv_row", "format_from_path", "Target", "output_target",
+           "open_writer", "RecordWriter",
            "read_jsonl_ids", "read_jsonl_id_list"]
 
 #: Output formats and the file suffixes that select them.
 FORMATS = {"csv": (".csv",), "json": (".json",), "jsonl": (".jsonl", ".ndjson")}
 
-#: Fixed CSV columns, before the per-finger ones.
-CSV_COLUMNS = ("id", "status", "q", "q_lower", "q_upper", "mg", "stable", "margin",
-               "worst_gravity_x", "worst_gravity_y", "worst_gravity_z", "max_weight",
-               "q_linearised", "epsilon", "reason", "error", "warnings")
+def _columns(record_type, skip=()) -> tuple:
+    """CSV column names of a record type's fields, in order: a 3-vector field (``VECTOR``
+    metadata) gives ``<name>_x``, ``_y``, ``_z``."""
+    names = []
+    for f in fields(record_type):
+        if f.name in skip:
+            continue
+        names.extend(f"{f.name}_{a}" for a in "xyz") if f.metadata.get("vector") else names.append(f.name)
+    return tuple(names)
+
+
+def _values(record, skip=()) -> list:
+    """The record's values in the order of ``_columns`` (None for an unset vector)."""
+    values = []
+    for f in fields(record):
+        if f.name in skip:
+            continue
+        v = getattr(record, f.name)
+        if f.metadata.get("vector"):
+            values.extend(v if v is not None else (None, None, None))
+        else:
+            values.append(v)
+    return values
+
+
+#: Fixed CSV columns, before the per-finger ones: the fields of ``GraspRecord``.
+CSV_COLUMNS = _columns(GraspRecord, skip=("fingers",))
 
 #: Per-finger CSV columns; finger ``k`` (1-based) adds ``<name>_k`` for each.
-FINGER_COLUMNS = ("e_n", "contact_area", "force", "cop_x", "cop_y", "cop_z", "depth")
+FINGER_COLUMNS = _columns(FingerRecord)
 
 #: How the ``warnings`` tuple is joined in one CSV cell.
 WARNINGS_SEPARATOR = "; "
@@ -178,9 +211,7 @@ def _cell(value) -> str:
 def _finger_cells(finger: FingerRecord | None) -> list:
     if finger is None:
         return [""] * len(FINGER_COLUMNS)
-    cop = finger.cop if finger.cop is not None else (None, None, None)
-    return [_cell(v) for v in (finger.e_n, finger.contact_area, finger.force, *cop,
-                               finger.depth)]
+    return [_cell(v) for v in _values(finger)]
 
 
 def csv_row(rec: GraspRecord, n_fingers: int) -> list:
@@ -194,12 +225,8 @@ def csv_row(rec: GraspRecord, n_fingers: int) -> list:
     if len(rec.fingers) > n_fingers:
         raise ValueError(f"record {rec.id!r} has {len(rec.fingers)} fingers, more than the "
                          f"{n_fingers} finger columns of this CSV")
-    gravity = rec.worst_gravity if rec.worst_gravity is not None else (None, None, None)
-    warnings = WARNINGS_SEPARATOR.join(rec.warnings) if rec.warnings else None
-    cells = [_cell(v) for v in (rec.id, rec.status, rec.q, rec.q_lower, rec.q_upper, rec.mg,
-                                rec.stable, rec.margin, *gravity, rec.max_weight,
-                                rec.q_linearised, rec.epsilon, rec.reason, rec.error,
-                                warnings)]
+    cells = [_cell(v) for v in _values(rec, skip=("fingers",))]
+    cells[CSV_COLUMNS.index("warnings")] = WARNINGS_SEPARATOR.join(rec.warnings)
     for k in range(n_fingers):
         cells.extend(_finger_cells(rec.fingers[k] if k < len(rec.fingers) else None))
     return cells
@@ -234,12 +261,96 @@ def format_from_path(path_or_dash, fmt: str | None = None) -> str:
                      f"{'|'.join(FORMATS)}")
 
 
+#: Folders whose entries are a process's open descriptors (``/dev/stdout``, ``/dev/fd/N``
+#: lead there): a name there is a descriptor to write through, not a file to replace.
+_DESCRIPTOR_FOLDER = re.compile(r"/proc/(self|thread-self|\d+)(/task/\d+)?/fd")
+
+#: Symbolic links followed before giving up, as the Linux kernel does (ELOOP).
+_MAX_LINKS = 40
+
+
+@dataclass(frozen=True, slots=True)
+class Target:
+    """Where records go.
+
+    Attributes
+    ----------
+    kind : {'stdout', 'stream', 'file'}
+        ``stdout`` for ``-``; ``stream`` for a named pipe or a character device, written
+        into as it is; ``file`` for a regular file or a new one.
+    path : Path or None
+        As the user named it (None for ``stdout``); messages use it.
+    real : Path or None
+        ``file`` only: the path with every symbolic link followed, where the file is written.
+    exists : bool
+        ``file`` only: whether the file exists already.
+    """
+
+    kind: str
+    path: Path | None = None
+    real: Path | None = None
+    exists: bool = False
+
+    @property
+    def name(self) -> str:
+        """The target as messages name it."""
+        return "<stdout>" if self.path is None else str(self.path)
+
+
+def _through_descriptor(path: str) -> bool:
+    """Whether ``path`` reaches its file through a descriptor link (``/proc/<pid>/fd/N``)."""
+    p = os.path.abspath(path)
+    for _ in range(_MAX_LINKS):
+        if _DESCRIPTOR_FOLDER.fullmatch(os.path.realpath(os.path.dirname(p))):
+            return True
+        if not os.path.islink(p):
+            return False
+        p = os.path.join(os.path.dirname(p), os.readlink(p))
+    return False
+
+
+def output_target(path_or_dash) -> Target:
+    """Classify an output path: standard output, a stream, or a regular (or new) file.
+
+    Raises
+    ------
+    OutputError
+        For a folder, a socket or block device, a path whose folder is missing or not a
+        folder, or one that cannot be inspected.
+    """
+    if str(path_or_dash) == "-":
+        return Target("stdout")
+    path = Path(path_or_dash)
+    try:
+        mode = os.stat(path).st_mode  # follows symbolic links
+    except FileNotFoundError:
+        mode = None
+    except OSError as exc:
+        raise OutputError(f"{path}: cannot write here: {exc.strerror}") from exc
+    real = Path(os.path.realpath(path))
+    if mode is None:  # a new file (or a dangling link: its target is created)
+        if not real.parent.is_dir():
+            what = "is not a folder" if real.parent.exists() else "does not exist"
+            raise OutputError(f"{path}: cannot write here: folder {real.parent} {what}")
+        return Target("file", path, real, exists=False)
+    if stat.S_ISFIFO(mode) or stat.S_ISCHR(mode):
+        return Target("stream", path)
+    if stat.S_ISDIR(mode):
+        raise OutputError(f"{path}: is a folder; name a file in it")
+    if not stat.S_ISREG(mode):
+        raise OutputError(f"{path}: not a regular file, a named pipe or a character device")
+    if _through_descriptor(str(path)):
+        return Target("stream", path)
+    return Target("file", path, real, exists=True)
+
+
 class _AtomicFile:
     """A text file written under a temporary name in the target's folder and renamed over
     the target on ``commit``; ``discard`` removes it."""
 
-    def __init__(self, target: Path):
+    def __init__(self, target: Path, name: str):
         self.target = target
+        self.name = name
         folder = target.parent
         while True:
             tmp = folder / f".{target.name}.{secrets.token_hex(6)}.tmp"
@@ -248,14 +359,21 @@ class _AtomicFile:
                 break
             except FileExistsError:
                 continue
+            except OSError as exc:
+                raise OutputError(f"{name}: cannot write in folder {folder}: "
+                                  f"{exc.strerror}") from exc
         self.tmp = tmp
         self.file = os.fdopen(fd, "w", encoding="utf-8", newline="")
 
     def commit(self) -> None:
-        self.file.flush()
-        os.fsync(self.file.fileno())
-        self.file.close()
-        os.replace(self.tmp, self.target)
+        try:
+            self.file.flush()
+            os.fsync(self.file.fileno())
+            self.file.close()
+            os.replace(self.tmp, self.target)
+        except OSError as exc:
+            self.discard()
+            raise OutputError(f"{self.name}: cannot write: {exc.strerror}") from exc
         try:  # make the rename itself durable
             dir_fd = os.open(self.target.parent, os.O_RDONLY)
         except OSError:
@@ -310,8 +428,9 @@ class RecordWriter:
 
     def __init__(self, fmt: str, stream, *, atomic: _AtomicFile | None = None,
                  own_stream: bool = False, n_fingers: int | None = None,
-                 flush_each: bool = False):
+                 flush_each: bool = False, name: str = "<stdout>"):
         self.format = fmt
+        self.name = name
         self._stream = stream
         self._atomic = atomic
         self._own = own_stream
@@ -326,9 +445,21 @@ class RecordWriter:
             if n_fingers is None:
                 self._buffer = []  # finger count unknown: rows wait for close()
             else:
-                self._csv.writerow(csv_header(n_fingers))
+                with self._writing():
+                    self._csv.writerow(csv_header(n_fingers))
         elif fmt == "json":
-            stream.write("[")
+            with self._writing():
+                stream.write("[")
+
+    @contextlib.contextmanager
+    def _writing(self):
+        """Turn a failed write (disk full, device gone) into an ``OutputError``."""
+        try:
+            yield
+        except BrokenPipeError:
+            raise  # the reader left: not a fault of the output path
+        except OSError as exc:
+            raise OutputError(f"{self.name}: cannot write: {exc.strerror}") from exc
 
     @property
     def count(self) -> int:
@@ -339,20 +470,21 @@ class RecordWriter:
         """Write one record."""
         if self._closed:
             raise ValueError("write to a closed RecordWriter")
-        if self.format == "csv":
-            if self._buffer is not None:
-                self._buffer.append(record)
+        with self._writing():
+            if self.format == "csv":
+                if self._buffer is not None:
+                    self._buffer.append(record)
+                else:
+                    self._csv.writerow(csv_row(record, self._n_fingers))
             else:
-                self._csv.writerow(csv_row(record, self._n_fingers))
-        else:
-            text = json.dumps(record_to_dict(record), allow_nan=False)
-            if self.format == "json":
-                self._stream.write(("\n" if self._count == 0 else ",\n") + text)
-            else:
-                self._stream.write(text + "\n")
-        self._count += 1
-        if self._flush_each:
-            self._stream.flush()
+                text = json.dumps(record_to_dict(record), allow_nan=False)
+                if self.format == "json":
+                    self._stream.write(("\n" if self._count == 0 else ",\n") + text)
+                else:
+                    self._stream.write(text + "\n")
+            self._count += 1
+            if self._flush_each:
+                self._stream.flush()
 
     def write_all(self, records) -> int:
         """Write every record of an iterable; return how many."""
@@ -366,21 +498,28 @@ class RecordWriter:
         """Finish the output (CSV header and rows, JSON's closing bracket) and commit it."""
         if self._closed:
             return
-        if self._buffer is not None:
-            n = max((len(r.fingers) for r in self._buffer), default=0)
-            self._csv.writerow(csv_header(n))
-            for rec in self._buffer:
-                self._csv.writerow(csv_row(rec, n))
-            self._buffer = None
-        if self.format == "json":
-            self._stream.write("\n]\n" if self._count else "]\n")
+        try:
+            with self._writing():
+                if self._buffer is not None:
+                    n = max((len(r.fingers) for r in self._buffer), default=0)
+                    self._csv.writerow(csv_header(n))
+                    for rec in self._buffer:
+                        self._csv.writerow(csv_row(rec, n))
+                    self._buffer = None
+                if self.format == "json":
+                    self._stream.write("\n]\n" if self._count else "]\n")
+        except BaseException:
+            self.abort()  # no temporary file left behind
+            raise
         self._closed = True
         if self._atomic is not None:
             self._atomic.commit()
-        elif self._own:
-            self._stream.close()
-        else:
-            self._stream.flush()
+            return
+        with self._writing():
+            if self._own:
+                self._stream.close()
+            else:
+                self._stream.flush()
 
     def abort(self) -> None:
         """Stop without completing: an atomic file is discarded, a stream is flushed."""
@@ -389,13 +528,14 @@ class RecordWriter:
         self._closed = True
         if self._atomic is not None:
             self._atomic.discard()
-        elif self._own:
-            self._stream.close()
-        else:
-            try:
+            return
+        try:  # the error that stopped the writer is the one to report, not this one
+            if self._own:
+                self._stream.close()
+            else:
                 self._stream.flush()
-            except (OSError, ValueError):
-                pass
+        except (OSError, ValueError):
+            pass
 
     def __enter__(self) -> "RecordWriter":
         return self
@@ -435,27 +575,41 @@ def open_writer(path_or_dash, fmt: str | None = None, *, n_fingers: int | None =
     ------
     ValueError
         Unknown format, or ``append`` with a format other than JSON Lines.
+    OutputError
+        The output cannot be written (see ``output_target``), or ``append`` to a stream.
     """
     fmt = format_from_path(path_or_dash, fmt)
     if n_fingers is not None and n_fingers < 0:
         raise ValueError(f"n_fingers must be >= 0, got {n_fingers}")
     if append and fmt != "jsonl":
         raise ValueError(f"only JSON Lines output can be appended to, not {fmt}")
-    if str(path_or_dash) == "-":
+    target = output_target(path_or_dash)
+    if append and target.kind != "file":
+        raise OutputError(f"{target.name}: only a regular file can be continued")
+    if target.kind == "stdout":
         stream = sys.stdout if stdout is None else stdout
         return RecordWriter(fmt, stream, n_fingers=n_fingers, flush_each=fmt == "jsonl")
-    path = Path(path_or_dash)
-    if fmt == "jsonl":
-        if append and path.exists():
-            _truncate_partial_line(path)
-        stream = open(path, "a" if append else "w", encoding="utf-8", newline="")
-        return RecordWriter(fmt, stream, own_stream=True, flush_each=True)
-    atomic = _AtomicFile(path)
+    if target.kind == "file" and fmt != "jsonl":
+        atomic = _AtomicFile(target.real, target.name)
+        try:
+            return RecordWriter(fmt, atomic.file, atomic=atomic, n_fingers=n_fingers,
+                                name=target.name)
+        except BaseException:
+            atomic.discard()
+            raise
+    # JSON Lines to a file, or any format into a pipe or device: written as it comes.
+    # Appending to a stream leaves a descriptor link's file (``>> f -o /dev/stdout``) whole.
+    where = target.real if target.kind == "file" else target.path
+    mode = "a" if append or target.kind == "stream" else "w"
     try:
-        return RecordWriter(fmt, atomic.file, atomic=atomic, n_fingers=n_fingers)
-    except BaseException:
-        atomic.discard()
-        raise
+        if append and target.exists:
+            _truncate_partial_line(where)
+        stream = open(where, mode, encoding="utf-8", newline="")
+    except OSError as exc:
+        raise OutputError(f"{target.name}: cannot write: {exc.strerror}") from exc
+    return RecordWriter(fmt, stream, own_stream=True, n_fingers=n_fingers,
+                        flush_each=fmt == "jsonl" or target.kind == "stream",
+                        name=target.name)
 
 
 def read_jsonl_ids(path) -> set:

@@ -1,4 +1,5 @@
-"""Records -> CSV / JSON / JSON Lines: exact round trips, streaming, atomic files."""
+"""Records -> CSV / JSON / JSON Lines: exact round trips, streaming, atomic files, and
+where records go (regular files through links, pipes, devices, unwritable paths)."""
 
 from __future__ import annotations
 
@@ -6,12 +7,17 @@ import csv
 import io
 import json
 import os
+import stat
+import threading
 
+import hypothesis
 import numpy as np
 import pytest
 
+from softgrasp_cli.errors import OutputError
 from softgrasp_cli.output import writers as sio
 from softgrasp_cli.output.records import FingerRecord, GraspRecord, Status
+from softgrasp_cli.reasons import Reason
 
 # Floats that a short or fixed-precision format would not bring back exactly.
 AWKWARD = (0.1 + 0.2, 1e-300, 5e-324, 1.7976931348623157e308, -0.0, 2.0 / 3.0, 123456.789e-9)
@@ -32,17 +38,21 @@ def sample_records() -> list:
         GraspRecord("g002", Status.NO_CONTACT, q=0.0, mg=4.905, stable=False, margin=-4.905,
                     fingers=(finger(2, force=False), FingerRecord(0.0, 0.0, None, None, 0.0),
                              finger(3)),
-                    reason="finger 2 touches nothing", warnings=("a", "b; c")),
-        GraspRecord("g,003 \"quoted\"", Status.ERROR,
-                    error="candidates[2].contacts[0].normal: must be a unit vector, got length 0"),
+                    reason="finger 2 touches nothing", reason_code=Reason.NO_CONTACT,
+                    warnings=("a", "b; c")),
+        GraspRecord("g,003 \"quoted\"", Status.ERROR, reason_code=Reason.INVALID_INPUT,
+                    error="candidates[2].contacts[0].normal: must be a unit vector, got length 0, "
+                          "not 1"),
     ]
 
 
 def test_record_to_dict_plain_types():
     d = sio.record_to_dict(sample_records()[0])
     assert list(d) == ["id", "status", "q", "q_lower", "q_upper", "mg", "stable", "margin",
-                       "worst_gravity", "max_weight", "q_linearised", "epsilon", "fingers",
-                       "reason", "error", "warnings"]
+                       "worst_gravity", "max_weight", "holding_gap", "q_linearised", "epsilon", "fingers",
+                       "reason", "reason_code", "error", "warnings"]
+    assert d["reason_code"] is None
+    assert sio.record_to_dict(sample_records()[1])["reason_code"] == "no_contact"
     assert d["status"] == "ok" and type(d["status"]) is str
     assert type(d["q"]) is float and d["q"] == 12.345678901234567
     assert d["stable"] is True
@@ -50,7 +60,8 @@ def test_record_to_dict_plain_types():
     assert type(d["worst_gravity"]) is list
     assert d["fingers"][0] == {"e_n": finger(0).e_n, "contact_area": finger(0).contact_area,
                                "force": finger(0).force, "cop": list(finger(0).cop),
-                               "depth": 0.001}
+                               "depth": 0.001, "hold_f_n": None, "hold_f_t": None,
+                               "hold_tau": None}
     assert d["warnings"] == ["centre of mass guessed"]
     json.dumps(d, allow_nan=False)
 
@@ -119,6 +130,7 @@ def check_csv_rows(rows: list, records: list, n_fingers: int) -> None:
     assert len(rows) == len(records)
     for row, rec in zip(rows, records):
         assert row["id"] == rec.id and row["status"] == rec.status.value
+        assert row["reason_code"] == ("" if rec.reason_code is None else rec.reason_code.value)
         for name in ("q", "q_lower", "q_upper", "mg", "margin", "reason", "error"):
             value = getattr(rec, name)
             if value is None:
@@ -139,7 +151,8 @@ def check_csv_rows(rows: list, records: list, n_fingers: int) -> None:
             cop = (f.cop if f is not None and f.cop is not None else (None,) * 3)
             values = {"e_n": f and f.e_n, "contact_area": f and f.contact_area,
                       "force": f and f.force, "cop_x": cop[0], "cop_y": cop[1],
-                      "cop_z": cop[2], "depth": f and f.depth}
+                      "cop_z": cop[2], "depth": f and f.depth, "hold_f_n": f and f.hold_f_n,
+                      "hold_tau": f and f.hold_tau}
             for name, value in values.items():
                 cell = row[f"{name}_{k}"]
                 if value is None:
@@ -157,12 +170,14 @@ def test_csv_round_trip_to_file(tmp_path):
     text = path.read_text()
     header = text.splitlines()[0].split(",")
     assert header == sio.csv_header(3)
-    assert header[:17] == ["id", "status", "q", "q_lower", "q_upper", "mg", "stable", "margin",
+    assert header[:19] == ["id", "status", "q", "q_lower", "q_upper", "mg", "stable", "margin",
                            "worst_gravity_x", "worst_gravity_y", "worst_gravity_z", "max_weight",
-                           "q_linearised", "epsilon", "reason", "error", "warnings"]
-    assert header[17:24] == ["e_n_1", "contact_area_1", "force_1", "cop_x_1", "cop_y_1",
-                             "cop_z_1", "depth_1"]
-    assert header[-1] == "depth_3"
+                           "holding_gap", "q_linearised", "epsilon", "reason", "reason_code", "error",
+                           "warnings"]
+    assert header[19:31] == ["e_n_1", "contact_area_1", "force_1", "cop_x_1", "cop_y_1",
+                             "cop_z_1", "depth_1", "hold_f_n_1", "hold_f_t_x_1", "hold_f_t_y_1",
+                             "hold_f_t_z_1", "hold_tau_1"]
+    assert header[-1] == "hold_tau_3"
     check_csv_rows(parse_csv(text), records, 3)
     assert "\r" not in text
 
@@ -313,11 +328,10 @@ def test_stdout_default_is_sys_stdout(capsys):
     with sio.open_writer("-", "jsonl") as w:
         w.write(sample_records()[2])
     out = capsys.readouterr().out
-    assert json.loads(out)["error"].endswith("got length 0")
+    assert json.loads(out)["error"].endswith("got length 0, not 1")
 
 
 def test_csv_floats_round_trip_property():
-    hypothesis = pytest.importorskip("hypothesis")
     st = hypothesis.strategies
 
     @hypothesis.given(st.lists(st.floats(allow_nan=False, allow_infinity=False), min_size=1,
