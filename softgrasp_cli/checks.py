@@ -39,7 +39,8 @@ def unit_rows(value, name: str) -> np.ndarray:
         A row's length is off by more than the tolerance (the first such row is named).
     """
     arr = np.asarray(value, dtype=np.float64)
-    norms = np.linalg.norm(arr, axis=-1)
+    # one vector: the plain 2-norm, as every caller of a single vector computes it
+    norms = np.linalg.norm(arr) if arr.ndim == 1 else np.linalg.norm(arr, axis=-1)
     bad = ~(np.abs(norms - 1.0) <= tolerances.UNIT)
     if np.any(bad):
         k = int(np.argmax(bad.ravel()))

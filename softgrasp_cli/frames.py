@@ -8,27 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import tolerances
-
-
-def check_unit(vector, name: str = "vector") -> np.ndarray:
-    """Coerce to a (3,) float unit vector; normalise within ``tolerances.UNIT``.
-
-    Raises
-    ------
-    ValueError
-        When the shape is not (3,), a value is not finite, or the length is off by more
-        than the tolerance.
-    """
-    v = np.asarray(vector, dtype=np.float64)
-    if v.shape != (3,):
-        raise ValueError(f"expected {name} with shape (3,), got {v.shape}")
-    if not np.all(np.isfinite(v)):
-        raise ValueError(f"{name} must be finite, got {v.tolist()}")
-    length = float(np.linalg.norm(v))
-    if abs(length - 1.0) > tolerances.UNIT:
-        raise ValueError(f"{name} must be a unit vector, got length {length:.9g}")
-    return v / length
+from . import checks, tolerances
 
 
 def pad_frame(normal, pad_axis=None) -> np.ndarray:
@@ -47,7 +27,7 @@ def pad_frame(normal, pad_axis=None) -> np.ndarray:
     frame : (3, 3) float
         Rows ``n, t1, t2``.
     """
-    n = check_unit(normal, "normal")
+    n = checks.unit(normal, "normal")
     if pad_axis is None:
         t1 = default_t1(n[None])[0]
         return np.stack([n, t1, np.cross(n, t1)])

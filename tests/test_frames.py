@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from softgrasp_cli.frames import check_unit, matrix_from_quaternion, pad_frame
+from softgrasp_cli.checks import unit as check_unit
+from softgrasp_cli.frames import matrix_from_quaternion, pad_frame
 
 
 def test_quaternion_is_scalar_first_and_active():
@@ -45,8 +46,8 @@ def test_default_t1_is_the_least_aligned_world_axis_x_first():
 
 def test_bad_vectors_are_rejected():
     with pytest.raises(ValueError, match="shape"):
-        check_unit([1, 0])
-    with pytest.raises(ValueError, match="unit vector"):
-        check_unit([0, 0, 2])
+        check_unit([1, 0], "normal")
+    with pytest.raises(ValueError, match="unit normal"):
+        check_unit([0, 0, 2], "normal")
     with pytest.raises(ValueError, match="parallel"):
         pad_frame([0, 0, 1], [0, 0, 3])
