@@ -136,6 +136,9 @@ def test_dev_null_with_overwrite_stays_a_character_device(candidates):
     assert after.st_ino == before.st_ino
     # nothing is replaced, so no --overwrite is needed
     assert invoke("score", candidates, "-o", "/dev/null", "--format", "jsonl").exit_code == 0
+    # a device has no suffix to name a format: CSV, as on standard output
+    assert writers.format_from_path("/dev/null") == "csv"
+    assert invoke("score", candidates, "-o", "/dev/null").exit_code == 0
 
 
 def test_dev_stdout_into_a_redirected_file_writes_through_the_descriptor(candidates, tmp_path):

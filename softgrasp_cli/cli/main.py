@@ -13,7 +13,8 @@ import click
 
 from .. import __version__
 from ..errors import SoftgraspError
-from .score import ConditionMet, score
+from .options import ConditionMet
+from .score import score
 from .validate import schema, validate
 
 #: The exit status of each way a run can stop early, found along the exception's class
@@ -21,7 +22,7 @@ from .validate import schema, validate
 #: unexpected exception) is one more entry. A run that ends normally exits 0; click's own
 #: usage errors (a bad option or value) exit 2, as a whole input or output that cannot be used.
 EXIT_CODES = {
-    ConditionMet: 1,  # a --fail-on condition was met; the records are written all the same
+    ConditionMet: 1,  # --fail-on met, or validate found an invalid candidate; output all written
     SoftgraspError: 2,  # a whole input or output that cannot be used
 }
 

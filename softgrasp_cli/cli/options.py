@@ -1,4 +1,4 @@
-"""Options shared by several commands, defined once."""
+"""Options and outcomes shared by several commands, defined once."""
 
 from __future__ import annotations
 
@@ -10,3 +10,9 @@ overrides = click.option(
 )
 
 files = click.argument("files", nargs=-1, required=True, type=click.Path(allow_dash=True))
+
+
+class ConditionMet(Exception):
+    """A command's failure condition was met (``score --fail-on``, ``validate`` finding an
+    invalid candidate): not an error, the output is all written; the command group exits
+    with its code (``main.EXIT_CODES``)."""

@@ -12,13 +12,9 @@ from ..output import writers
 from ..pipeline import Comparisons, candidate_id, prepare, score_jobs
 from ..output.records import Status
 from . import options
+from .options import ConditionMet
 
 log = logging.getLogger(__name__)
-
-
-class ConditionMet(Exception):
-    """A ``--fail-on`` condition was met: not an error, the records are all written; the
-    command group exits with its code (``main.EXIT_CODES``)."""
 
 
 @click.command()

@@ -9,6 +9,7 @@ import click
 from ..input import candidate_schema, gripper_schema
 from ..pipeline import prepare
 from . import options
+from .options import ConditionMet
 
 
 @click.command()
@@ -16,8 +17,7 @@ from . import options
 @options.overrides
 @click.option("--no-mesh", is_flag=True,
               help="Do not load the meshes and grippers' link meshes, only read the files.")
-@click.pass_context
-def validate(ctx, files, overrides, no_mesh) -> None:
+def validate(files, overrides, no_mesh) -> None:
     """Check candidate files without scoring them.
 
     Runs everything score runs before it presses the first pad, so a candidate it passes
@@ -39,7 +39,7 @@ def validate(ctx, files, overrides, no_mesh) -> None:
             click.echo(f"  {error}")
         bad_candidates |= bool(errors)
     if bad_candidates:
-        ctx.exit(1)
+        raise ConditionMet()
 
 
 @click.command()

@@ -256,9 +256,19 @@ def format_from_path(path_or_dash, fmt: str | None = None) -> str:
     for name, suffixes in FORMATS.items():
         if suffix in suffixes:
             return name
+    if not suffix and _is_stream(path_or_dash):  # a pipe or a device is read as stdout is
+        return "csv"
     raise ValueError(f"cannot tell the output format from {str(path_or_dash)!r}; name the "
                      f"file .csv, .json, .jsonl or .ndjson, or give --format "
                      f"{'|'.join(FORMATS)}")
+
+
+def _is_stream(path) -> bool:
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return False
+    return stat.S_ISFIFO(mode) or stat.S_ISCHR(mode)
 
 
 #: Folders whose entries are a process's open descriptors (``/dev/stdout``, ``/dev/fd/N``
