@@ -11,7 +11,7 @@ UNIT = 1e-4
 
 #: Holding forces (quality.holding) are returned only when their net wrench balances the
 #: weight to this fraction of it (moments over the grasp size): a force command this close
-#: is as good as exact for a gripper, and OSQP's polished solutions reach ~1e-12.
+#: is as good as exact for a gripper, and the solver's solutions reach ~1e-12.
 HOLD_EQUILIBRIUM = 1e-6
 
 #: A ``pad_axis`` (or ``t1``) is parallel to the normal when the sine of their angle is below

@@ -1,10 +1,12 @@
-"""Holding forces (quality.holding) against closed forms, a second solver and max_weight."""
+"""Holding forces (quality.holding) against closed forms, a second formulation solved by
+a second method (SLSQP over the polyhedra's vertices), LPs and max_weight."""
+
+import json
+from pathlib import Path
 
 import numpy as np
 import pytest
-import qpsolvers
-from scipy import sparse
-from scipy.optimize import linprog
+from scipy.optimize import linprog, minimize
 from scipy.spatial import ConvexHull
 
 from softgrasp_cli import frames
@@ -80,40 +82,29 @@ def hull_facets(edges, soft):
     return np.unique(np.round(np.hstack([eq[:, :-1], -eq[:, -1:]]), 9), axis=0)
 
 
-def clarabel_objective(g, W, grasp, t1, edges, gws):
-    """The same QP over the facets of the hull (qhull), solved by Clarabel (interior point)."""
-    m = len(grasp["points"])
-    c = grasp["center"]
-    cols, rows, hs = [], [], []
-    for i, (p, n, a, e) in enumerate(zip(grasp["points"], grasp["normals"], t1, grasp["e_n"])):
-        b = np.cross(n, a)
-        cols += [np.r_[d, np.cross(p - c, d)] for d in (n, a, b)] + [np.r_[np.zeros(3), e * n]]
-        facets = hull_facets(edges, e > 0)
-        block = np.zeros((len(facets), 4 * m))
-        block[:, 4 * i] = -MU * facets[:, -1]
-        block[:, 4 * i + 1:4 * i + 1 + facets.shape[1] - 1] = facets[:, :-1]
-        rows.append(block)
-        if e == 0:  # no torsion variable
-            pin = np.zeros((2, 4 * m))
-            pin[:, 4 * i + 3] = [1.0, -1.0]
-            rows.append(pin)
-    G = np.vstack(rows)
-    h = np.zeros(len(G))
-    lb, ub = np.full(4 * m, -np.inf), np.full(4 * m, np.inf)
-    lb[0::4] = 0.0
-    if gws == "linf":
-        ub[0::4] = F_MAX
-    else:
-        row = np.zeros(4 * m)
-        row[0::4] = 1.0
-        G, h = np.vstack([G, row]), np.r_[h, F_MAX]
-    P = np.zeros((4 * m, 4 * m))
-    P[np.arange(0, 4 * m, 4), np.arange(0, 4 * m, 4)] = 2.0
-    csc = sparse.csc_matrix
-    x = qpsolvers.solve_qp(csc(P), np.zeros(4 * m), csc(G), h, csc(np.array(cols).T), np.r_[-W * g, np.zeros(3)], lb, ub,
-                           solver="clarabel", tol_gap_abs=1e-12, tol_gap_rel=1e-12, tol_feas=1e-12)
-    assert x is not None
-    return float(np.sum(x[0::4] ** 2))
+def slsqp_objective(g, W, grasp, t1, edges, gws="linf", mu=MU, f_max=F_MAX):
+    """The same QP in another form, by another method: each finger's force a non-negative
+    combination of its polyhedron's vertices (not its facets), solved by SLSQP from a
+    feasible start (a HiGHS LP)."""
+    E, owner = generator_wrenches(grasp, t1, edges, mu=mu)
+    k, m = E.shape[1], len(grasp["points"])
+    # SLSQP wants O(1) numbers: forces over W, moments over the grasp size as well
+    E[3:] /= np.max(np.linalg.norm(grasp["points"] - grasp["center"], axis=1))
+    S = np.zeros((m, k))
+    S[owner, np.arange(k)] = 1.0
+    budget, cap = (S if gws == "linf" else np.ones((1, k))), f_max / W
+    rhs = -np.r_[g, np.zeros(3)]
+    start = linprog(np.zeros(k), A_ub=budget, b_ub=np.full(len(budget), cap), A_eq=E, b_eq=rhs,
+                    bounds=(0, None), method="highs")
+    assert start.status == 0, start.message
+    res = minimize(lambda a: np.sum((S @ a) ** 2), start.x, jac=lambda a: 2.0 * S.T @ (S @ a),
+                   method="SLSQP", bounds=[(0, None)] * k,
+                   constraints=[dict(type="eq", fun=lambda a: E @ a - rhs, jac=lambda a: E),
+                                dict(type="ineq", fun=lambda a: cap - budget @ a, jac=lambda a: -budget)],
+                   options=dict(ftol=1e-12, maxiter=3000))
+    assert res.success, res.message
+    assert np.max(np.abs(E @ res.x - rhs)) < 1e-8
+    return float(np.sum((W * S @ res.x) ** 2))
 
 
 # ------------------------------------------------------------------------ the polyhedra
@@ -205,12 +196,43 @@ def test_forces_balance_the_weight_inside_the_exact_sets(gws):
 
 
 @pytest.mark.parametrize("gws", ["linf", "l1"])
-def test_objective_matches_clarabel_over_the_hull_facets(gws):
+def test_objective_matches_slsqp_over_the_polyhedra_vertices(gws):
     for grasp, g in grasps(11, 10):
         t1 = frames.default_t1(grasp["normals"])
         W = 0.5 * polytope_max_weight(g, grasp, t1, 8, gws)
         h = hold(g, W, grasp, gws=gws)
-        assert h.objective == pytest.approx(clarabel_objective(g, W, grasp, t1, 8, gws), rel=1e-5)
+        assert h.objective == pytest.approx(slsqp_objective(g, W, grasp, t1, 8, gws), rel=1e-5)
+
+
+# A bleach-bottle grasp of two 20 x 30 mm pads (centres of pressure, e_n and centre of mass
+# from the scan) holding its 0.5 kg against gravity along -z: the grasp on which the first
+# solver tried here (OSQP) stopped at its iteration cap for 12 meridians or more.
+BOTTLE = dict(points=np.array([[-0.0184277, -0.01721097, 0.09005305], [-0.02117557, 0.04038476, 0.08998075]]),
+              normals=np.array([[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]]), e_n=np.array([0.00567238, 0.00489625]),
+              center=np.array([-0.01713895, 0.01157437, 0.09969796]))
+
+
+@pytest.mark.parametrize("edges", [8, 16, 32])
+def test_a_real_bottle_grasp_holds_its_weight(edges):
+    t1 = np.array([[1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    g, W = np.array([0.0, 0.0, -1.0]), 0.5 * 9.81
+    h = holding_forces(g, W, BOTTLE["points"], BOTTLE["normals"], t1, BOTTLE["e_n"], mu=0.8, f_max=15.0,
+                       center=BOTTLE["center"], edges=edges)
+    assert h is not None and h.residual <= 1e-9
+    assert h.objective == pytest.approx(slsqp_objective(g, W, BOTTLE, t1, edges, mu=0.8, f_max=15.0), rel=1e-5)
+    # friction carries the weight: the tangential forces sum to W up the z axis
+    assert np.sum(h.f_t, axis=0) == pytest.approx([0.0, 0.0, W], abs=1e-6 * W)
+
+
+@pytest.mark.parametrize("edges", [16, 32])
+def test_random_grasps_near_their_polyhedral_limit(edges):
+    for grasp, g in grasps(21, 12):
+        t1 = frames.default_t1(grasp["normals"])
+        top = polytope_max_weight(g, grasp, t1, edges)
+        if top <= 0.0:
+            continue
+        h = hold(g, 0.98 * top, grasp, t1, edges=edges)
+        assert h is not None and h.residual <= 1e-6
 
 
 @pytest.mark.parametrize("gws", ["linf", "l1"])
@@ -264,3 +286,37 @@ def test_bad_input_is_rejected(kw, match):
     with pytest.raises(ValueError, match=match):
         holding_forces(args.pop("direction"), args.pop("weight"), grasp["points"], grasp["normals"], args.pop("t1"),
                        grasp["e_n"], mu=MU, f_max=F_MAX, center=grasp["center"], **args)
+
+
+# ------------------------------------------------------------------------ in the records
+
+
+def test_records_carry_forces_that_hold_the_weight(tmp_path):
+    from softgrasp_cli import score
+
+    mesh = Path(__file__).resolve().parents[1] / "meshes" / "objects" / "ycb_021_bleach_cleanser.ply"
+    contacts = [{"point": [-0.017, -0.1, 0.1], "normal": [0, 1, 0], "pad": {"rectangle": [0.02, 0.03]}},
+                {"point": [-0.017, 0.1, 0.1], "normal": [0, -1, 0], "pad": {"rectangle": [0.02, 0.03]}}]
+    com = [-0.017, 0.0116, 0.0997]
+    doc = {"version": 1, "object": {"mesh": str(mesh), "mass": 0.5, "center_of_mass": com},
+           "candidates": [{"id": "down", "contacts": contacts, "gravity_direction": [0, 0, -1]},
+                          {"id": "none", "contacts": contacts}]}
+    path = tmp_path / "c.yaml"
+    path.write_text(json.dumps(doc))
+    down, none = score([path])
+    mg = 0.5 * 9.81
+    f = [np.array(c["normal"], float) * k.hold_f_n + np.array(k.hold_f_t) for c, k in zip(contacts, down.fingers)]
+    tau = [np.array(c["normal"], float) * k.hold_tau for c, k in zip(contacts, down.fingers)]
+    assert np.sum(f, axis=0) == pytest.approx([0.0, 0.0, mg], abs=1e-6 * mg)
+    moment = sum(np.cross(np.array(k.cop) - com, fi) + ti for k, fi, ti in zip(down.fingers, f, tau))
+    assert np.abs(moment).max() <= 1e-6 * mg * 0.05
+    for k, fi in zip(down.fingers, f):  # inside the exact ellipsoid and f_max
+        ft = np.linalg.norm(np.array(k.hold_f_t))
+        assert ft ** 2 + (k.hold_tau / k.e_n) ** 2 <= (0.8 * k.hold_f_n) ** 2 * (1 + 1e-9)
+        assert 0.0 <= k.hold_f_n <= 15.0
+    assert down.holding_gap == pytest.approx(1 - friction_facets(16, True)[1].min(), abs=1e-15)
+    assert none.holding_gap is None and all(k.hold_f_n is None for k in none.fingers)
+    # heavier than the grasp holds along -z: a weight, but no forces
+    heavy, = [r for r in score([path], overrides=[f"object.mass={1.2 * down.max_weight / 9.81}"]) if r.id == "down"]
+    assert heavy.max_weight == pytest.approx(down.max_weight, rel=1e-12) and heavy.max_weight < heavy.mg
+    assert heavy.holding_gap is None and all(k.hold_f_n is None for k in heavy.fingers)

@@ -36,19 +36,15 @@ from .. import checks, frames, tolerances
 
 __all__ = ["Holding", "holding_forces", "friction_generators", "friction_facets"]
 
-#: OSQP settings, tried in turn until one solves the problem or certifies it infeasible.
-#: The problem is scaled to O(1) (forces over the weight, moments over the grasp size), so
-#: 1e-9 leaves the equilibrium residual far below tolerances.HOLD_EQUILIBRIUM even where
-#: polishing (the active set's KKT system, to rounding) fails. On a few grasps OSQP's
-#: adaptive step size cycles; updated rarely it converges, more slowly. Infeasibility is
-#: declared at 1e-6 because the certificate is checked here (stricter, it takes 10x the
-#: iterations near the largest weight).
-OSQP_TRIES = (
-    dict(eps_abs=1e-9, eps_rel=1e-9, max_iter=20_000),
-    dict(eps_abs=1e-9, eps_rel=1e-9, max_iter=100_000, adaptive_rho_interval=1000),
-)
-OSQP_COMMON = dict(eps_prim_inf=1e-6, eps_dual_inf=1e-9, polishing=True, polish_refine_iter=10,
-                   verbose=False, raise_error=False)
+#: The QP is solved by Clarabel (an interior-point method) through qpsolvers. OSQP (ADMM)
+#: was tried first and does not converge on it: on a plain two-pad bottle grasp holding its
+#: weight it stops at its iteration cap even at eps 1e-5 for 12 or more meridians (the
+#: equilibrium residual still 1e-3 of the weight after 8,000 iterations), the zero-cost
+#: friction variables and the many nearly active facets being the worst case of ADMM. The
+#: problem is scaled to O(1) (forces over the weight, moments over the grasp size), so these
+#: tolerances leave the equilibrium residual far below tolerances.HOLD_EQUILIBRIUM.
+SOLVER = "clarabel"
+SOLVER_SETTINGS = dict(tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10, verbose=False)
 
 
 @dataclass(frozen=True, slots=True)
@@ -139,61 +135,31 @@ def _check_t1(t1, normals):
     t1 = checks.array(t1, (len(normals), 3), "t1")
     t1 = t1 - (t1 * normals).sum(1, keepdims=True) * normals
     length = np.linalg.norm(t1, axis=1)
-    if np.any(length < tolerances.UNIT):
+    if np.any(length < tolerances.PARALLEL):
         k = int(np.argmin(length))
         raise ValueError(f"Expected t1 not parallel to the normals, got row {k} with "
                          f"{float(length[k]):.3g} of it orthogonal to its normal")
     return t1 / length[:, None]
 
 
-def _finger_parts(normals, t1, e_n, mu, edges):
-    """Per finger, the (k_i, 4) unit-normal-force generators ``(1, mu s)`` in the pad frame:
-    ``(f_n, f_t . t1, f_t . t2, tau / e_n)``, the last 0 for point contacts."""
-    parts = []
-    for e in e_n:
-        S = friction_generators(edges, bool(e > 0.0))
-        row = np.zeros((len(S), 4))
-        row[:, 0] = 1.0
-        row[:, 1:1 + S.shape[1]] = mu * S
-        parts.append(row)
-    return parts
-
-
-def _infeasibility_certified(y, A, lo, hi, size):
-    """True when ``y`` proves that no ``x`` with ``|x|_1 <= size`` has ``lo <= A x <= hi``.
-
-    Every such ``x`` has ``y . A x <= hi . y+ + lo . y-`` (the support) and
-    ``y . A x >= -|A^T y|_inf size``; the certificate holds when the second bound is above the
-    first (Farkas' lemma with the rounding of ``A^T y = 0`` accounted for).
-    """
-    with np.errstate(invalid="ignore"):
-        support = float(np.sum(np.where(y > 0, hi * y, 0.0)) + np.sum(np.where(y < 0, lo * y, 0.0)))
-    return float(np.max(np.abs(A.T @ y))) * size < -support
-
-
 def holding_forces(direction, weight, points, normals, t1, e_n, *, mu, f_max, center,
                    gws="linf", edges=8) -> Holding | None:
     """Finger forces with the least ``sum f_n^2`` that hold ``weight`` along ``direction``.
 
-    Each finger's force is a combination ``a_ij >= 0`` of its generators (unit normal force,
-    ``s = mu v_j`` with ``v_j`` from `friction_generators`), so ``f_n_i = sum_j a_ij``, and the
-    quadratic program is::
+    Each finger's unknowns are its normal force ``f_n`` and ``s = (f_t . t1, f_t . t2,
+    tau / e_n)`` (no ``tau`` for a point contact); the quadratic program is::
 
-        minimise    sum_i (sum_j a_ij)^2
-        subject to  sum_ij a_ij w_ij + (W g, 0) = 0        (w_ij the generators' wrenches)
-                    sum_j a_ij <= f_max   (gws "linf";  "l1": sum_ij a_ij <= f_max)
-                    a >= 0
+        minimise    sum_i f_n_i^2
+        subject to  sum_i (f_i, (p_i - c) x f_i + tau_i n_i) + (W g, 0) = 0
+                    A s_i <= mu f_n_i b          (the facets of `friction_facets`)
+                    0 <= f_n_i <= f_max          (gws "linf";  "l1": sum_i f_n_i <= f_max)
 
     Why the inner polyhedron: the exact soft-finger set is a second-order cone, which a QP
     cannot hold; inside it, every force returned obeys the exact friction law, so a gripper
     commanded with it does not slip under the model, at the price of up to ``gap`` more
-    friction than the exact set needs (module docstring). Why this form: the generators
-    make the friction sets plain bounds ``a >= 0``, which OSQP handles far more reliably
-    than the polyhedra's facets, and which a solution off by rounding meets exactly once
-    clipped. Why OSQP (through qpsolvers): the problem is a small sparse convex QP with a
-    singular objective (many combinations give the same normal forces); OSQP needs no rank
-    assumption, its polishing step solves the active set's KKT system to rounding, and on
-    an infeasible problem it returns a Farkas certificate, checked here before answering None.
+    friction than the exact set needs (module docstring). The solver's answer is checked
+    here, not trusted: each ``s_i`` is brought inside the ball ``|s_i| <= mu f_n_i`` and each
+    ``f_n_i`` within its bound (a rounding's worth), then the equilibrium is measured.
 
     Parameters
     ----------
@@ -222,7 +188,7 @@ def holding_forces(direction, weight, points, normals, t1, e_n, *, mu, f_max, ce
         On invalid input (shapes, non-unit vectors, ``e_n < 0``, ``mu``, ``f_max`` or
         ``weight`` not positive, unknown ``gws``, ``edges`` not an integer >= 3).
     ArithmeticError
-        OSQP neither solved the problem nor certified it infeasible, or its solution fails
+        The solver neither solved the problem nor found it infeasible, or its solution fails
         the equilibrium check.
     """
     g = checks.unit(direction, "direction")
@@ -244,52 +210,64 @@ def holding_forces(direction, weight, points, normals, t1, e_n, *, mu, f_max, ce
     if m == 0:
         return None
 
-    # unknowns a / W; moments over the grasp size: every entry O(1)
+    # unknowns over W, moments over the grasp size: every entry O(1)
     length = max(float(np.max(np.linalg.norm(points - center, axis=1))), float(np.max(e_n)), 1e-300)
-    frame = np.stack([normals, t1, frames.cross_rows(normals, t1)], axis=1)  # (m, 3, 3) rows n, t1, t2
-    parts = _finger_parts(normals, t1, e_n, mu, edges)
-    owner = np.concatenate([np.full(len(p), i) for i, p in enumerate(parts)])
-    local = np.concatenate(parts)  # (k, 4)
-    force = np.einsum("ka,kad->kd", local[:, :3], frame[owner])
-    moment = frames.cross_rows((points - center)[owner], force) + (e_n[owner] * local[:, 3])[:, None] * normals[owner]
-    E = np.vstack([force.T, moment.T / length])  # (6, k)
-    k = len(owner)
-    S = np.zeros((m, k))
-    S[owner, np.arange(k)] = 1.0  # S a = normal forces
-    budget = (S, np.full(m, f_max / W)) if gws == "linf" else (np.ones((1, k)), np.array([f_max / W]))
+    t2 = frames.cross_rows(normals, t1)
+    arm = points - center
+    n_var = 4 * m
+    E = np.zeros((6, n_var))
+    for j, d in enumerate((normals, t1, t2)):
+        E[:3, j::4] = d.T
+        E[3:, j::4] = frames.cross_rows(arm, d).T / length
+    E[3:, 3::4] = (e_n[:, None] * normals).T / length
     rhs = np.concatenate([-g, np.zeros(3)])
-    problem = qpsolvers.Problem(sp.csc_matrix(2.0 * S.T @ S), np.zeros(k), sp.csc_matrix(budget[0]), budget[1],
-                                sp.csc_matrix(E), rhs, np.zeros(k), None)
-
-    for settings in OSQP_TRIES:
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", message="OSQP exited")  # the status is checked below
-            solution = qpsolvers.solve_problem(problem, solver="osqp", **settings, **OSQP_COMMON)
-        status = solution.extras["info"].status
-        if status == "primal infeasible":
-            # osqp stacks the inequalities, the equalities and the bounds (identity), in order
-            A_all = np.vstack([budget[0], E, np.eye(k)])
-            lo = np.concatenate([np.full(len(budget[1]), -np.inf), rhs, np.zeros(k)])
-            hi = np.concatenate([budget[1], rhs, np.full(k, np.inf)])
-            size = f_max / W * (m if gws == "linf" else 1)  # |a|_1 of any feasible a
-            if _infeasibility_certified(solution.extras["prim_inf_cert"], A_all, lo, hi, size):
-                return None
-        elif status == "solved":
-            break
+    rows = []
+    for i, e in enumerate(e_n):
+        A, b = friction_facets(edges, bool(e > 0.0))
+        block = np.zeros((len(b), n_var))
+        block[:, 4 * i] = -mu * b
+        block[:, 4 * i + 1:4 * i + 1 + A.shape[1]] = A
+        rows.append(block)
+    G, h = np.vstack(rows), np.zeros(sum(len(r) for r in rows))
+    budget = f_max / W
+    lb, ub = np.full(n_var, -np.inf), np.full(n_var, np.inf)
+    lb[0::4] = 0.0
+    point = e_n == 0.0
+    lb[3::4][point] = 0.0  # no torsion without a contact area
+    ub[3::4][point] = 0.0
+    if gws == "linf":
+        ub[0::4] = budget
     else:
-        raise ArithmeticError(f"osqp neither solved the holding QP nor certified it infeasible "
-                              f"(last status {status!r})")
+        total = np.zeros((1, n_var))
+        total[0, 0::4] = 1.0
+        G, h = np.vstack([G, total]), np.append(h, budget)
+    diagonal = np.arange(0, n_var, 4)
+    P = sp.csc_matrix((np.full(m, 2.0), (diagonal, diagonal)), shape=(n_var, n_var))
+    problem = qpsolvers.Problem(P, np.zeros(n_var), sp.csc_matrix(G), h, sp.csc_matrix(E), rhs, lb, ub)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Clarabel.rs terminated")  # the status is checked below
+        solution = qpsolvers.solve_problem(problem, solver=SOLVER, **SOLVER_SETTINGS)
+    status = str(solution.extras.get("status"))
+    if status == "PrimalInfeasible":
+        return None
+    if status not in ("Solved", "AlmostSolved") or solution.x is None:
+        raise ArithmeticError(f"{SOLVER} neither solved the holding QP nor found it infeasible "
+                              f"(status {status!r})")
 
-    a = np.maximum(solution.x, 0.0)  # in the cones exactly; osqp meets a >= 0 to its tolerance
-    f_n = S @ a
-    over = f_n / (f_max / W) if gws == "linf" else np.full(m, np.sum(f_n) / (f_max / W))
-    a = a / np.maximum(over, 1.0)[owner]
-    residual = float(np.max(np.abs(E @ a - rhs)))
+    x = solution.x.reshape(m, 4).copy()
+    x[point, 3] = 0.0
+    x[:, 0] = np.clip(x[:, 0], 0.0, budget)
+    if gws == "l1" and x[:, 0].sum() > budget:
+        x[:, 0] *= budget / x[:, 0].sum()
+    radius = np.linalg.norm(x[:, 1:], axis=1)
+    allowed = mu * x[:, 0]
+    x[:, 1:] *= np.where(radius > allowed, allowed / np.maximum(radius, 1e-300), 1.0)[:, None]
+    residual = float(np.max(np.abs(E @ x.ravel() - rhs)))
     if not residual <= tolerances.HOLD_EQUILIBRIUM:
         raise ArithmeticError(f"holding forces fail equilibrium: residual {residual:.3g} of the weight "
                               f"(expected <= {tolerances.HOLD_EQUILIBRIUM:g})")
-    pad = W * (S * a) @ local  # (m, 4) per finger: f_n, f_t . t1, f_t . t2, tau / e_n
-    f_t = pad[:, 1:2] * frame[:, 1] + pad[:, 2:3] * frame[:, 2]
+    pad = W * x  # per finger: f_n, f_t . t1, f_t . t2, tau / e_n
+    f_t = pad[:, 1:2] * t1 + pad[:, 2:3] * t2
     return Holding(f_n=checks.readonly(pad[:, 0]), f_t=checks.readonly(f_t), tau=checks.readonly(e_n * pad[:, 3]),
                    objective=float(np.sum(pad[:, 0] ** 2)), gap=_gap(e_n, edges), residual=residual)
 
