@@ -17,14 +17,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import trimesh
 import yaml
 from click.testing import CliRunner
 from scipy.spatial.transform import Rotation
 
 from softgrasp_cli.cli.main import cli
 
-trimesh = pytest.importorskip("trimesh")
-pytest.importorskip("fcl")
 
 ROOT = Path(__file__).resolve().parents[1]
 GRIPPERS = ROOT / "softgrasp_cli" / "data" / "grippers"

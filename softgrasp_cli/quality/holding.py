@@ -33,6 +33,7 @@ import qpsolvers
 import scipy.sparse as sp
 
 from .. import checks, frames, tolerances
+from .measure import check_grasp
 
 __all__ = ["Holding", "holding_forces", "friction_generators", "friction_facets"]
 
@@ -193,13 +194,8 @@ def holding_forces(direction, weight, points, normals, t1, e_n, *, mu, f_max, ce
     """
     g = checks.unit(direction, "direction")
     W = checks.positive(weight, "weight")
-    points = checks.array(points, (None, 3), "points")
+    points, normals, e_n, center = check_grasp(points, normals, e_n, center)
     m = len(points)
-    normals = checks.unit_rows(checks.array(normals, (m, 3), "normals"), "normals")
-    e_n = checks.array(e_n, (m,), "e_n")
-    if np.any(e_n < 0.0):
-        raise ValueError(f"Expected e_n >= 0, got {e_n.tolist()!r}")
-    center = checks.array(center, (3,), "center")
     t1 = _check_t1(t1, normals)
     mu, f_max = checks.positive(mu, "mu"), checks.positive(f_max, "f_max")
     if gws not in ("linf", "l1"):
