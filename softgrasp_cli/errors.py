@@ -7,6 +7,16 @@ library's public functions.
 
 from __future__ import annotations
 
+#: Most characters of a value a message shows (an id, a key, a path, a repr): a message
+#: names what is wrong, it does not copy the file (a 1 MB id, a path of 4,000 characters).
+MAX_ECHO = 200
+
+
+def clip(text) -> str:
+    """``str(text)`` cut to ``MAX_ECHO`` characters, an ellipsis ending a cut one."""
+    text = str(text)
+    return text if len(text) <= MAX_ECHO else text[:MAX_ECHO - 3] + "..."
+
 
 class SoftgraspError(Exception):
     """Base of every error softgrasp raises on purpose."""
@@ -20,8 +30,8 @@ class InputError(SoftgraspError):
     file : str or None
         The file as the user named it (``<stdin>`` for standard input).
     candidate : str, int or None
-        The candidate's id, or its 0-based index when it has no usable id; None for a
-        problem with the whole file.
+        The candidate's id, or ``#<index>`` (0-based, ``input.fields.index_id``) when it has
+        no usable id; None for a problem with the whole file.
     field : str or None
         Dotted path of the field, e.g. ``candidates[3].contacts[1].normal``.
     message : str
@@ -49,7 +59,7 @@ class InputError(SoftgraspError):
         if isinstance(self.candidate, int):
             parts.append(f"candidate #{self.candidate}")
         elif self.candidate is not None:
-            parts.append(f"candidate {self.candidate}")
+            parts.append(f"candidate {clip(self.candidate)}")
         if self.field:
             parts.append(self.field)
         parts.append(self.message)

@@ -146,6 +146,8 @@ BAD += [
     Bad("candidate-without-id", _text(tc.job_text(tc.good(),
                                                   textwrap.dedent(tc.TWO_PADS)))),
     Bad("candidate-not-a-mapping", _text(tc.job_text(tc.good(), "[1, 2]"))),
+    # '#' marks the id of a candidate without one (its index)
+    Bad("id-starting-with-the-mark", _text(tc.job_text(tc.good("'#1'")))),
     Bad("duplicate-ids", _text(tc.job_text(tc.good("a"), tc.good("a"))),
         beyond_schema="unique ids across items are not a JSON Schema rule"),
     Bad("contacts-and-pose", _text(tc.job_text(tc.good("both") + "pose: {position: [0, 0, 0],"
@@ -224,5 +226,65 @@ _GRIPPER_BEYOND = {"non-unit-closing": UNIT_LENGTH, "zero-closing": UNIT_LENGTH,
 for name, (change, _, _) in test_gripper.GRIPPER_ERRORS.items():
     BAD.append(Bad(f"gripper-{name}", _gripper_doc(change), faulty="my-jaw.yaml",
                    beyond_schema=_GRIPPER_BEYOND.get(name)))
+
+
+# paths no file system can open (issue 10: each was a traceback)
+def _looped(name: str, text: str) -> Callable[[Path], None]:
+    def build(folder: Path) -> None:
+        (folder / f"{name}.a").symlink_to(f"{name}.b")
+        (folder / f"{name}.b").symlink_to(f"{name}.a")
+        (folder / INPUT).write_text(text)
+    return build
+
+
+LONG_PATH = "a/" * 2500 + "jaw.yaml"  # 5,008 characters, more than any file system opens
+BAD += [
+    Bad("mesh-symlink-loop", _looped("loop", GOOD.replace("mesh: obj.ply", "mesh: loop.a")),
+        beyond_schema=FILES),
+    Bad("gripper-symlink-loop", _looped("loop", _pose(
+        "{position: [0, 0, 0], quaternion: [1, 0, 0, 0]}", header=tc.HEADER.replace(
+            "{pad: {rectangle: [0.02, 0.03]}}", "./loop.a"))), beyond_schema=FILES),
+    Bad("mesh-nul-byte", _text(GOOD.replace("mesh: obj.ply", 'mesh: "obj\\0.ply"')),
+        beyond_schema=FILES),
+    Bad("gripper-nul-byte", _text(_pose("{position: [0, 0, 0], quaternion: [1, 0, 0, 0]}",
+                                        header=POSE_HEADER.replace(
+                                            "grippers/jaw.yaml", '"grippers/jaw\\0.yaml"')),
+                                  JAW), beyond_schema=FILES),
+    Bad("mesh-unknown-user", _text(GOOD.replace("mesh: obj.ply",
+                                                "mesh: ~no-such-user-x9/obj.ply")),
+        beyond_schema=FILES),
+    Bad("gripper-unknown-user", _text(_pose(
+        "{position: [0, 0, 0], quaternion: [1, 0, 0, 0]}", header=POSE_HEADER.replace(
+            "grippers/jaw.yaml", "~no-such-user-x9/jaw.yaml")), JAW), beyond_schema=FILES),
+    Bad("gripper-path-5000-characters", _text(_pose(
+        "{position: [0, 0, 0], quaternion: [1, 0, 0, 0]}", header=POSE_HEADER.replace(
+            "grippers/jaw.yaml", LONG_PATH)), JAW), beyond_schema=FILES),
+    Bad("gripper-pad-circle-1e300", _text(GOOD.replace("{rectangle: [0.02, 0.03]}",
+                                                       "{circle: 1.0e300}"))),
+    Bad("gripper-pad-rectangle-1e-300", _text(GOOD.replace("[0.02, 0.03]",
+                                                           "[1e-300, 1e-300]"))),
+    Bad("gripper-pad-circle-empty-list", _text(GOOD.replace("{rectangle: [0.02, 0.03]}",
+                                                            "{circle: []}"))),
+]
+# files of another kind, whose text no message may repeat
+PASSWD = "root:x:0:0:root:/root:/bin/bash\ndaemon:x:1:1:daemon:/usr/sbin:/usr/sbin/nologin\n"
+SECRET = "services: {db: {password: hunter2}}\n"
+BAD += [
+    Bad("gripper-file-of-another-kind", _text(_pose(
+        "{position: [0, 0, 0], quaternion: [1, 0, 0, 0]}"), {"grippers/jaw.yaml": PASSWD}),
+        faulty="grippers/jaw.yaml"),
+    Bad("gripper-file-a-mapping-of-other-keys", _text(_pose(
+        "{position: [0, 0, 0], quaternion: [1, 0, 0, 0]}"), {"grippers/jaw.yaml": SECRET}),
+        faulty="grippers/jaw.yaml"),
+    Bad("candidate-file-of-another-kind", _text(PASSWD)),
+    Bad("candidate-file-a-mapping-of-other-keys", _text(SECRET)),
+]
+for name, change in {
+        "palm-quaternion-of-strings":
+            lambda s: s["palm"].update(quaternion=["1", "0", "0", "0"]),
+        "units-a-list": lambda s: s.update(units=["m"]),
+        "finger-pad-circle-empty-list": lambda s: s["fingers"][0].update(pad={"circle": []}),
+        "finger-pad-circle-1e300": lambda s: s["fingers"][0].update(pad={"circle": 1e300})}.items():
+    BAD.append(Bad(f"gripper-{name}", _gripper_doc(change), faulty="my-jaw.yaml"))
 
 assert len({b.name for b in BAD}) == len(BAD), "case names must be unique"

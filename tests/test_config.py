@@ -459,7 +459,15 @@ CONTACT_FIELD_ERRORS = [
     ("{point: [0, 0, 0], normal: [0, 1, 0], pad_axis: [0, 0, 0]}", "pad_axis",
      "must be a non-zero vector"),
     ("{point: [0, 0, 0], normal: [0, 1, 0], pad: {rectangle: [0.01, -0.02]}}",
-     "pad.rectangle[1]", "must be > 0, got -0.02"),
+     "pad.rectangle[1]", "must be a pad size from 1e-06 to 1 m, got -0.02"),
+    # pad sizes a finger can have (fields.PAD_SIZE): beyond them the pad's polygon lost its
+    # area to rounding or overflowed, a traceback in score (issue 10)
+    ("{point: [0, 0, 0], normal: [0, 1, 0], pad: {circle: 1.0e300}}", "pad.circle",
+     "must be a pad size from 1e-06 to 1 m, got 1e[+]300"),
+    ("{point: [0, 0, 0], normal: [0, 1, 0], pad: {rectangle: [1e-300, 1e-300]}}",
+     "pad.rectangle[0]", "must be a pad size from 1e-06 to 1 m, got 1e-300"),
+    ("{point: [0, 0, 0], normal: [0, 1, 0], pad: {circle: []}}", "pad.circle",
+     r"must be a number, got \[\] \(list\)"),
     ("{point: [0, 0, 0], normal: [0, 1, 0], pad: {circle: 0.01, rectangle: [1, 1]}}", "pad",
      "give exactly one of"),
     ("{point: [0, 0, 0], normal: [0, 1, 0], pad: {square: 0.01}}", "pad",
@@ -520,12 +528,12 @@ def test_candidate_without_id_is_named_by_index(folder):
     err = only_error(load_job(write(folder, job_text(good(), bad))))
     assert str(err) == ("bottle.yaml: candidate #1: candidates[1]: missing required key "
                         "'id'")
-    assert err.candidate == 1
+    assert err.candidate == "#1"  # no id can start with "#"
 
 
 def test_candidate_not_a_mapping(folder):
     err = only_error(load_job(write(folder, job_text(good(), "[1, 2]"))))
-    assert err.candidate == 1 and "expected a mapping" in err.message
+    assert err.candidate == "#1" and "expected a mapping" in err.message
 
 
 def test_integer_id_becomes_string(folder):

@@ -50,6 +50,9 @@ def test_validate_and_score_agree(case, folder):
     case.build(folder)
     validated = run("validate", INPUT)
     scored = run("score", INPUT, "--format", "json")
+    for result in (validated, scored):  # an exit, never an exception
+        assert result.exception is None or isinstance(result.exception, SystemExit), \
+            repr(result.exception)
     assert validated.exit_code in (1, 2), (validated.exit_code, validated.output)
     if validated.exit_code == 2:
         assert scored.exit_code == 2, scored.output

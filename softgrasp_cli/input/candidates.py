@@ -4,7 +4,7 @@ The file is read (``documents``), overridden (``overrides``, ``--set``), checked
 declaration (``schema.CandidateFile``) and against its gripper (``fit``). A fault of the
 whole file raises an ``InputError`` naming the file and the dotted field; a fault of one
 candidate becomes an ``InputError`` entry of ``Job.candidates`` (naming the candidate by id,
-or by index when it has no usable id) and the others go on.
+or by ``#<index>`` when it has no usable id) and the others go on.
 """
 
 from __future__ import annotations
@@ -16,9 +16,9 @@ from typing import Iterable
 
 from pydantic import ValidationError
 
-from ..errors import InputError
+from ..errors import InputError, clip
 from .documents import MAX_ALIAS_NODES, MAX_BYTES, STDIN_NAME, read_document
-from .fields import Invalid, join
+from .fields import Invalid, identifier, index_id, join
 from .gripper import GripperSpec, resolve_gripper
 from .overrides import apply_overrides
 from .schema import Candidate, CandidateFile, ContactParams, ObjectSpec, first_error
@@ -99,11 +99,10 @@ def _candidate_id(value):
     """The id of a candidate as written, or None when it has no usable one."""
     if not isinstance(value, dict):
         return None
-    cid = value.get("id")
-    if isinstance(cid, bool) or not isinstance(cid, (str, int)):
+    try:
+        return identifier(value.get("id"))
+    except Invalid:
         return None
-    cid = str(cid)
-    return cid if cid.strip() else None
 
 
 def _candidate(item, where: str, context: dict, gripper: GripperSpec) -> Candidate:
@@ -177,7 +176,7 @@ def job_from_mapping(mapping, *, source: Path | str = "<mapping>",
         cid = _candidate_id(item)
         if cid is not None and cid in first:
             candidates.append(InputError(file, cid, join(where, "id"),
-                                         f"duplicate id {cid!r}; first used by "
+                                         f"duplicate id {clip(repr(cid))}; first used by "
                                          f"candidates[{first[cid]}]"))
             continue
         if cid is not None:
@@ -185,8 +184,8 @@ def job_from_mapping(mapping, *, source: Path | str = "<mapping>",
         try:
             candidates.append(_candidate(item, where, context, gripper))
         except _Fault as e:
-            candidates.append(InputError(file, cid if cid is not None else i, e.field,
-                                         e.message))
+            candidates.append(InputError(file, cid if cid is not None else index_id(i),
+                                         e.field, e.message))
     return Job(source, checked.object, gripper, checked.contact or ContactParams(),
                checked.gravity, tuple(candidates))
 

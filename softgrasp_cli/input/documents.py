@@ -3,10 +3,11 @@
 YAML is read as YAML 1.2 readers read it (the core schema: ``true``/``false`` only, ``yes``
 and ``on`` are strings, ``1e-3`` is a float, ``017`` is seventeen, no sexagesimal numbers),
 so that the JSON Schema an editor checks a file against agrees with what softgrasp reads.
-Only safe loaders are used (the C one when present); the text's size and the nodes its
-aliases expand to are bounded (a "billion laughs" file fails at once); duplicate keys are
-refused. ``.json`` files are read as JSON. Every problem is an ``InputError`` naming the file
-and, for parse errors, the line and column.
+Only safe loaders are used (the C one when present); the text's size, and the nodes and
+scalar text its aliases expand to, are bounded (a "billion laughs" file fails at once, and so
+does a long string aliased many times); duplicate keys are refused. ``.json`` files are read
+as JSON. Every problem is an ``InputError`` naming the file and, for parse errors, the line
+and column.
 """
 
 from __future__ import annotations
@@ -20,9 +21,10 @@ from typing import Any
 
 import yaml
 
-from ..errors import InputError
+from ..errors import InputError, clip
 
-__all__ = ["read_document", "safe_load", "MAX_BYTES", "MAX_ALIAS_NODES", "STDIN_NAME"]
+__all__ = ["read_document", "safe_load", "MAX_BYTES", "MAX_ALIAS_NODES", "MAX_ALIAS_CHARS",
+           "STDIN_NAME"]
 
 #: Largest candidate (or gripper) file read, bytes: far above any planner's output for one
 #: object, far below what would hurt the machine once parsed.
@@ -31,6 +33,10 @@ MAX_BYTES = 64 * 2**20
 #: Most nodes that aliases may expand to, summed over every alias of a document. A normal
 #: file reuses a pad or a pose a few thousand times; "billion laughs" needs 10^9.
 MAX_ALIAS_NODES = 1_000_000
+
+#: Most scalar text aliases may add, characters, summed over every alias: as much as a file
+#: may hold, so that no output grows beyond what a file of that size could make.
+MAX_ALIAS_CHARS = MAX_BYTES
 
 #: The name standard input goes by in messages and records.
 STDIN_NAME = "<stdin>"
@@ -90,7 +96,7 @@ def _yaml_error(source: str, error: yaml.YAMLError) -> InputError:
             what = f"{error.context}: {what}"
     else:
         what = str(error)
-    return InputError(source, None, None, f"invalid YAML: {what}", line, column)
+    return InputError(source, None, None, f"invalid YAML: {clip(what)}", line, column)
 
 
 def _kids(node) -> list:
@@ -99,42 +105,52 @@ def _kids(node) -> list:
     return node.value
 
 
-def _check_nodes(root, source: str, max_alias_nodes: int) -> None:
-    """Reject recursive aliases and alias expansion beyond ``max_alias_nodes`` nodes.
+def _check_nodes(root, source: str, max_alias_nodes: int, max_alias_chars: int) -> None:
+    """Reject recursive aliases and alias expansion beyond ``max_alias_nodes`` nodes or
+    ``max_alias_chars`` characters of scalars.
 
-    One pass over the distinct collection nodes (aliases share them), no recursion. A
-    node reached again after it was finished is an alias: it adds its expanded size (the
-    nodes a naive copy would make). Aliases of single scalars are not counted: they cannot
-    multiply, and the size bound on the text limits their number.
+    One pass over the distinct nodes (aliases share them), no recursion. A node reached
+    again after it was finished is an alias: it adds its expanded size (the nodes and the
+    scalar text a naive copy would make). A scalar's aliases count too: one cannot
+    multiply nodes, but a long one multiplies text (a 1 MB id aliased 1,500 times).
     """
     if root.__class__ is yaml.ScalarNode:
         return
     scalar = yaml.ScalarNode
-    size: dict[int, int] = {}
+    size: dict[int, tuple[int, int]] = {}  # id -> (nodes, characters) of a finished node
     active: set[int] = set()
-    expanded = 0
+    expanded = [0, 0]
     aliases = 0
+
+    def alias(node, nodes: int, chars: int) -> None:
+        nonlocal aliases
+        aliases += 1
+        expanded[0] += nodes
+        expanded[1] += chars
+        if expanded[0] > max_alias_nodes or expanded[1] > max_alias_chars:
+            what = (f"{max_alias_nodes} nodes" if expanded[0] > max_alias_nodes
+                    else f"{max_alias_chars} characters")
+            raise InputError(source, None, None,
+                             f"aliases expand to more than {what} (after {aliases} aliases); "
+                             f"refusing a file that would blow up in memory or output",
+                             node.start_mark.line + 1, node.start_mark.column + 1)
+
     stack: list = [root]
     while stack:
         item = stack.pop()
         if item.__class__ is tuple:  # all children done: the node's expanded size
             node, kids = item
-            total = 1
+            nodes, chars = 1, 0
             for c in kids:
-                total += size.get(id(c), 1)
-            size[id(node)] = total
+                n, k = size[id(c)]
+                nodes += n
+                chars += k
+            size[id(node)] = (nodes, chars)
             active.discard(id(node))
             continue
         key = id(item)
         if key in size:
-            aliases += 1
-            expanded += size[key]
-            if expanded > max_alias_nodes:
-                raise InputError(
-                    source, None, None,
-                    f"aliases expand to more than {max_alias_nodes} nodes (after {aliases} "
-                    f"aliases); refusing a file that would blow up in memory",
-                    item.start_mark.line + 1, item.start_mark.column + 1)
+            alias(item, *size[key])
             continue
         if key in active:
             raise InputError(source, None, None, "recursive alias (an anchor used inside "
@@ -142,7 +158,13 @@ def _check_nodes(root, source: str, max_alias_nodes: int) -> None:
         active.add(key)
         kids = _kids(item)
         stack.append((item, kids))
-        stack.extend(c for c in reversed(kids) if c.__class__ is not scalar)
+        for c in reversed(kids):
+            if c.__class__ is not scalar:
+                stack.append(c)
+            elif id(c) in size:
+                alias(c, *size[id(c)])
+            else:
+                size[id(c)] = (1, len(c.value))
 
 
 def _check_duplicate_keys(node, source: str) -> None:
@@ -155,14 +177,15 @@ def _check_duplicate_keys(node, source: str) -> None:
         if k.__class__ is not yaml.ScalarNode or k.tag == "tag:yaml.org,2002:merge":
             continue
         if (k.tag, k.value) in first:
-            raise InputError(source, None, None, f"duplicate key {k.value!r} (first at line "
-                                                 f"{first[(k.tag, k.value)]})",
+            raise InputError(source, None, None, f"duplicate key {clip(repr(k.value))} "
+                                                 f"(first at line {first[(k.tag, k.value)]})",
                              k.start_mark.line + 1, k.start_mark.column + 1)
         first[(k.tag, k.value)] = k.start_mark.line + 1
 
 
 def safe_load(text: str, source: str = "<string>", *,
-              max_alias_nodes: int = MAX_ALIAS_NODES) -> Any:
+              max_alias_nodes: int = MAX_ALIAS_NODES,
+              max_alias_chars: int = MAX_ALIAS_CHARS) -> Any:
     """Parse one YAML document safely.
 
     Parameters
@@ -170,8 +193,8 @@ def safe_load(text: str, source: str = "<string>", *,
     text : str
     source : str
         Name for messages.
-    max_alias_nodes : int
-        Most nodes that aliases may expand to, in total.
+    max_alias_nodes, max_alias_chars : int
+        Most nodes, and characters of scalars, that aliases may expand to, in total.
 
     Returns
     -------
@@ -200,7 +223,7 @@ def safe_load(text: str, source: str = "<string>", *,
         if node is None:
             return None
         if "*" in text:  # no alias without a '*'
-            _check_nodes(node, source, max_alias_nodes)
+            _check_nodes(node, source, max_alias_nodes, max_alias_chars)
         return loader.construct_document(node)
     except yaml.reader.ReaderError as e:
         pos = e.position if isinstance(e.position, int) else None
@@ -226,7 +249,7 @@ def _json_load(text: str, source: str) -> Any:
         out = {}
         for k, v in items:
             if k in out:
-                raise InputError(source, None, None, f"duplicate key {k!r}")
+                raise InputError(source, None, None, f"duplicate key {clip(repr(k))}")
             out[k] = v
         return out
 
@@ -240,9 +263,16 @@ def _json_load(text: str, source: str) -> Any:
 
 
 def _read_bytes(stream, source: str, max_bytes: int) -> bytes:
-    data = stream.read(max_bytes + 1)
-    if isinstance(data, str):
-        data = data.encode("utf-8")
+    # in pieces: one read(max_bytes + 1) holds that much memory for any file, however small
+    chunks = []
+    total = 0
+    while total <= max_bytes:
+        chunk = stream.read(min(2**20, max_bytes + 1 - total))
+        if not chunk:
+            break
+        chunks.append(chunk.encode("utf-8") if isinstance(chunk, str) else chunk)
+        total += len(chunks[-1])
+    data = b"".join(chunks)
     if len(data) > max_bytes:
         raise InputError(source, None, None, f"larger than the limit of {max_bytes} bytes "
                          f"({max_bytes / 2**20:.4g} MiB); split the candidates over "

@@ -18,6 +18,7 @@ import numpy as np
 from pydantic import PlainValidator, ValidationInfo, WithJsonSchema
 
 from .. import checks, tolerances
+from ..errors import clip
 
 #: Every input version this softgrasp reads (candidate and gripper files alike).
 SUPPORTED_VERSION = 1
@@ -46,10 +47,19 @@ def describe(value) -> str:
         return "null"
     if isinstance(value, bool):
         return f"{'true' if value else 'false'} (bool)"
-    text = repr(value)
-    if len(text) > 60:
-        text = text[:57] + "..."
-    return f"{text} ({type(value).__name__})"
+    return f"{clip(repr(value))} ({type(value).__name__})"
+
+
+def kind_of(value) -> str:
+    """What a value is, not what it says: for a whole file of another kind, whose text a
+    message must not repeat (it may be ``/etc/passwd``)."""
+    if isinstance(value, str):
+        return f"a string of {len(value)} characters"
+    if isinstance(value, (list, tuple)):
+        return f"a list of {len(value)} items"
+    if value is None or isinstance(value, bool):
+        return describe(value)
+    return f"a {type(value).__name__}"
 
 
 def fmt(x: float) -> str:
@@ -153,35 +163,77 @@ def text(value) -> str:
     return value
 
 
+#: A candidate without a usable id is named ``#<index>`` (0-based) in messages and in its
+#: error record; no id may start with this, so that name is never a candidate's id.
+INDEX_MARK = "#"
+
+
+def index_id(index: int) -> str:
+    """The id of the candidate at ``index`` that has no usable id of its own."""
+    return f"{INDEX_MARK}{index}"
+
+
 def identifier(value) -> str:
-    """A candidate id: a non-empty string, or an integer (written as a string)."""
+    """A candidate id: a non-empty string not starting with ``INDEX_MARK``, or an integer
+    (written as a string)."""
     if isinstance(value, bool) or not isinstance(value, (str, int)) or not str(value).strip():
         raise Invalid(f"must be a non-empty string, got {describe(value)}")
+    if str(value).startswith(INDEX_MARK):
+        raise Invalid(f"must not start with {INDEX_MARK!r} (the mark of a candidate without "
+                      f"an id, named by its index), got {describe(value)}")
     return str(value)
 
 
 def version(value) -> int:
     if isinstance(value, bool) or value != SUPPORTED_VERSION:
-        raise Invalid(f"unsupported version {value!r}; this softgrasp reads version "
+        raise Invalid(f"unsupported version {clip(repr(value))}; this softgrasp reads version "
                       f"{SUPPORTED_VERSION}")
     return SUPPORTED_VERSION
 
 
-def mesh_file(value, base_dir: Path) -> Path:
-    """An existing, readable mesh file, given relative to ``base_dir``; its absolute path.
-    Whether it holds a mesh is found when it is loaded."""
+#: Longest file path accepted, characters: Linux's PATH_MAX. A longer one cannot be opened.
+MAX_PATH_CHARS = 4096
+
+
+def file_path(value, base_dir: Path, what: str = "a file path") -> Path:
+    """The absolute path a file names, ``~`` expanded, symbolic links followed, relative
+    to ``base_dir``; whether it exists is not checked."""
     if not isinstance(value, str) or not value.strip():
-        raise Invalid(f"must be a file path, got {describe(value)}")
-    path = (base_dir / Path(value).expanduser()).resolve()
+        raise Invalid(f"must be {what}, got {describe(value)}")
+    if "\0" in value:
+        raise Invalid(f"must be {what}, got a string with a NUL character")
+    if len(value) > MAX_PATH_CHARS:
+        raise Invalid(f"must be {what} of at most {MAX_PATH_CHARS} characters, got "
+                      f"{len(value)}")
+    try:
+        given = Path(value).expanduser()
+    except RuntimeError:  # ~name of no user on this machine
+        raise Invalid(f"must be {what}: cannot expand {clip(repr(value.split('/')[0]))} (no "
+                      f"such user)") from None
+    try:
+        return (base_dir / given).resolve()
+    except (RuntimeError, OSError):  # a symbolic link loop (RuntimeError up to Python 3.12)
+        raise Invalid(f"must be {what}: {clip(repr(value))} is a loop of symbolic "
+                      f"links") from None
+
+
+def readable_file(value, base_dir: Path, kind: str = "mesh file") -> Path:
+    """An existing, readable file, given relative to ``base_dir``; its absolute path.
+    Whether it holds what ``kind`` says is found when it is read."""
+    path = file_path(value, base_dir, f"a {kind} path")
+    special = checks.special_file(path)  # before open: a named pipe would block it
+    if special is not None:
+        raise Invalid(f"is {special}, not a {kind}: {clip(path)}")
     try:
         with open(path, "rb") as f:
             f.read(1)
     except FileNotFoundError:
-        raise Invalid(f"mesh file not found: {path} ({value!r} relative to {base_dir})") from None
+        raise Invalid(f"{kind} not found: {clip(path)} ({clip(repr(value))} relative to "
+                      f"{clip(base_dir)})") from None
     except IsADirectoryError:
-        raise Invalid(f"is a folder, not a mesh file: {path}") from None
+        raise Invalid(f"is a folder, not a {kind}: {clip(path)}") from None
     except OSError as e:
-        raise Invalid(f"cannot read mesh file {path}: {e.strerror}") from None
+        raise Invalid(f"cannot read {kind} {clip(path)}: {e.strerror}") from None
     return path
 
 
@@ -217,14 +269,30 @@ def _base_dir(info: ValidationInfo) -> Path:
 
 
 def _mesh_file(value, info: ValidationInfo) -> Path:
-    return mesh_file(value, _base_dir(info))
+    return readable_file(value, _base_dir(info))
+
+
+#: Pad sizes accepted (a circle's radius, a rectangle's sides), m: from a micrometre, below
+#: which no mesh resolves the patch and the pad's area rounds away, to a metre, above any
+#: finger's pad and far from where its polygon's area overflows.
+PAD_SIZE = (1e-6, 1.0)
+
+
+def pad_size(value) -> float:
+    x = number(value)
+    low, high = PAD_SIZE
+    if not low <= x <= high:
+        raise Invalid(f"must be a pad size from {low:g} to {high:g} m, got {fmt(x)}")
+    return x
 
 
 def _rectangle(value) -> tuple:
     size = floats(value, 2)
     for i, s in enumerate(size):
-        if not s > 0.0:
-            raise Invalid(f"must be > 0, got {fmt(s)}", (i,))
+        try:
+            pad_size(float(s))
+        except Invalid as e:
+            raise Invalid(e.message, (i,)) from None
     return float(size[0]), float(size[1])
 
 
@@ -244,7 +312,8 @@ Number = _field(number, {"type": "number"})
 Positive = _field(positive, _POSITIVE)
 NonNegative = _field(non_negative, {"type": "number", "minimum": 0})
 Text = _field(text, _NON_EMPTY)
-Identifier = _field(identifier, {"anyOf": [_NON_EMPTY, {"type": "integer"}]})
+Identifier = _field(identifier, {"anyOf": [
+    {"allOf": [_NON_EMPTY, {"not": {"pattern": f"^{INDEX_MARK}"}}]}, {"type": "integer"}]})
 Version = _field(version, {"const": SUPPORTED_VERSION})
 MeshFile = _field(_mesh_file, {**_NON_EMPTY, "minLength": 1}, info=True)
 Vector = _field(lambda v: checks.readonly(floats(v, 3)), _array(3))
@@ -252,7 +321,9 @@ Unit = _field(lambda v: checks.readonly(unit(v)), _array(3))
 Direction = _field(lambda v: checks.readonly(direction(v)), _array(3))
 Quaternion = _field(lambda v: checks.readonly(unit(v, 4, "a unit quaternion (w, x, y, z)")),
                     _array(4))
-Rectangle = _field(_rectangle, _array(2, _POSITIVE))
+_PAD_SIZE = {"type": "number", "minimum": PAD_SIZE[0], "maximum": PAD_SIZE[1]}
+PadSize = _field(pad_size, _PAD_SIZE)
+Rectangle = _field(_rectangle, _array(2, _PAD_SIZE))
 Matrix = _field(_rows, _array(4, _array(4)))
 
 

@@ -20,11 +20,11 @@ from pydantic import ValidationError
 from ..contact import pads
 from ..contact.gripper import Finger, Gripper
 from ..contact.mesh import PreparedMesh, load_mesh, prepare_mesh
-from ..errors import InputError, MeshError
+from ..errors import InputError, MeshError, clip
 from ..frames import matrix_from_quaternion
 from . import bundled
 from .documents import MAX_ALIAS_NODES, MAX_BYTES, read_document
-from .fields import Invalid, join, suggestion
+from .fields import Invalid, join, readable_file, suggestion
 from .schema import GripperFile, InlineGripper, PadSpec, first_error
 
 __all__ = ["GripperSpec", "resolve_gripper", "build_gripper", "pad_shape"]
@@ -98,17 +98,17 @@ def resolve_gripper(value, raw, source: str, base_dir: Path, *, max_bytes: int =
     if isinstance(value, GripperFile):
         return GripperSpec(name=value.name, file=value, mapping=raw)
     if _looks_like_path(value):
-        path = (base_dir / Path(value).expanduser()).resolve()
-        if not path.is_file():
-            raise InputError(source, None, "gripper", f"gripper file not found: {path} "
-                                                      f"({value!r} relative to {base_dir})")
+        try:
+            path = readable_file(value, base_dir, "gripper file")
+        except Invalid as e:
+            raise InputError(source, None, "gripper", e.message) from None
         name = None
     else:
         path = bundled.gripper_file(value)
         if path is None:
             names = bundled.gripper_names()
             raise InputError(source, None, "gripper", (
-                f"unknown bundled gripper {value!r}{suggestion(value, names)}"
+                f"unknown bundled gripper {clip(repr(value))}{suggestion(value, names)}"
                 + (f" (bundled: {', '.join(names)})" if names else " (none is bundled)")
                 + "; or give a path to a gripper file"))
         name = value

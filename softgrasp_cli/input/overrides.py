@@ -14,7 +14,7 @@ from typing import Iterable
 
 from pydantic import BaseModel
 
-from ..errors import InputError
+from ..errors import InputError, clip
 from .documents import safe_load
 from .fields import describe, join, suggestion
 from .schema import CandidateFile
@@ -70,7 +70,7 @@ def _split_key(key: str) -> list:
 
 def _unknown_key(key, allowed, where: str) -> str:
     allowed = list(allowed)
-    return (f"unknown key {key!r} in {where}{suggestion(key, allowed)} (valid keys: "
+    return (f"unknown key {clip(repr(key))} in {where}{suggestion(key, allowed)} (valid keys: "
             f"{', '.join(allowed)})")
 
 
@@ -78,18 +78,18 @@ def _override_one(root: dict, item: str, file) -> None:
     key, sep, raw = item.partition("=")
     key = key.strip()
     if not sep or not key:
-        raise InputError(file, None, "--set", f"expected key=value, got {item!r}")
+        raise InputError(file, None, "--set", f"expected key=value, got {clip(repr(item))}")
     try:
         parts = _split_key(key)
     except ValueError as e:
-        raise InputError(file, None, key, f"bad key in --set {item!r}: cannot read "
-                                          f"{e.args[0]!r} (write e.g. contact.mu or "
+        raise InputError(file, None, key, f"bad key in --set {clip(repr(item))}: cannot read "
+                                          f"{clip(repr(e.args[0]))} (write e.g. contact.mu or "
                                           f"candidates[0].width)") from None
     try:
         value = safe_load(raw, "--set") if raw.strip() else None
     except InputError as e:
-        raise InputError(file, None, key, f"cannot read the value {raw!r} of --set "
-                                          f"{item!r} as YAML: {e.message}") from None
+        raise InputError(file, None, key, f"cannot read the value {clip(repr(raw))} of --set "
+                                          f"{clip(repr(item))} as YAML: {e.message}") from None
     container, schema, where = root, key_tree(), ""
     for depth, part in enumerate(parts):
         last = depth == len(parts) - 1
@@ -97,10 +97,11 @@ def _override_one(root: dict, item: str, file) -> None:
             if not isinstance(schema, dict):
                 kind = "a list" if isinstance(schema, list) else "a value"
                 raise InputError(file, None, key, f"{where} is {kind}; it has no key "
-                                                  f"{part!r} (in --set {item!r})")
+                                                  f"{clip(repr(part))} (in --set "
+                                                  f"{clip(repr(item))})")
             if part not in schema:
                 raise InputError(file, None, key, _unknown_key(part, schema,
-                                                               f"--set {item!r}"))
+                                                               f"--set {clip(repr(item))}"))
             if not isinstance(container, dict):
                 raise InputError(file, None, key, f"{where} is {describe(container)}, not a "
                                                   f"mapping; set {where}=... to replace it")

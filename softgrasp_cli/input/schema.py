@@ -26,10 +26,11 @@ from ..contact.mesh import UNITS
 from ..frames import matrix_from_quaternion
 from . import bundled
 from .documents import read_document
-from ..errors import InputError
+from ..errors import InputError, clip
 from .fields import (SUPPORTED_VERSION, Choice, Direction, Identifier, Invalid, Matrix,
-                     MeshFile, NonNegative, Positive, Quaternion, Rectangle, Text, Unit,
-                     Vector, Version, describe, join, listing, positive, suggestion)
+                     MeshFile, NonNegative, PadSize, Positive, Quaternion, Rectangle, Text,
+                     Unit, Vector, Version, describe, join, kind_of, listing, positive,
+                     suggestion)
 
 __all__ = [
     "PadSpec", "ContactSpec", "PoseSpec", "Candidate", "ObjectSpec", "ContactParams",
@@ -62,6 +63,8 @@ class Model(BaseModel):
 
     #: Extra JSON Schema rules of a model (the ones ``_form`` and ``_check`` enforce).
     rules: ClassVar[dict] = {}
+    #: The kind of file a model is the whole of (``'gripper file'``), or None.
+    document: ClassVar[str | None] = None
     #: The keys, all and required, in declaration order (set once per model: read for
     #: every mapping of a file).
     keys: ClassVar[tuple] = ()
@@ -85,13 +88,20 @@ class Model(BaseModel):
         if isinstance(value, cls):
             return value
         keys = cls.keys
+        if cls.document is not None and (not isinstance(value, dict) or (
+                value and not any(k in keys for k in value))):
+            # a file of another kind (/etc/passwd): say so, and never echo its text
+            got = (kind_of(value) if not isinstance(value, dict)
+                   else "a mapping none of whose keys is one of them")
+            raise Invalid(f"not a {cls.document}: expected a mapping with keys "
+                          f"{', '.join(keys)}; got {got}")
         if not isinstance(value, dict):
             raise Invalid(f"expected a mapping with keys {', '.join(keys)}; got "
                           f"{describe(value)}")
         for k in value:
             if k not in keys:
-                raise Invalid(f"unknown key {k!r}{suggestion(k, keys)} (valid keys: "
-                              f"{', '.join(keys)})")
+                raise Invalid(f"unknown key {clip(repr(k))}{suggestion(k, keys)} (valid "
+                              f"keys: {', '.join(keys)})")
         for k in cls.required:
             if k not in value:
                 raise Invalid(f"missing required key {k!r}")
@@ -120,7 +130,7 @@ class PadSpec(Model):
     """A simple pad shape (docs/CONVENTIONS.md, "A pad"): exactly one of its keys."""
 
     rectangle: Rectangle = Field(None, description="side lengths along t1 and t2, m")
-    circle: Positive = Field(None, description="radius, m")
+    circle: PadSize = Field(None, description="radius, m")
 
     rules: ClassVar[dict] = {"minProperties": 1, "maxProperties": 1}
 
@@ -225,7 +235,9 @@ def _non_empty(what: str):
 class Candidate(Model):
     """One grasp to score: explicit contacts, or a gripper pose and width."""
 
-    id: Identifier = Field(description="unique in the file; an integer is read as a string")
+    id: Identifier = Field(description="unique in the file, not starting with '#' (the mark "
+                                       "of a candidate without an id); an integer is read as "
+                                       "a string")
     contacts: Annotated[tuple[ContactSpec, ...], Field(min_length=1),
                         _non_empty("contacts")] | None = Field(
         None, description="explicit pads, one per finger")
@@ -359,6 +371,8 @@ class FingerSpec(Model):
 class GripperFile(Model):
     """A gripper: fingers in the gripper frame, each closing from a candidate's width."""
 
+    document: ClassVar[str] = "gripper file"
+
     version: Version = Field(description="file format version")
     name: Text = Field(description="the gripper's name")
     description: str | None = Field(None, description="free text")
@@ -385,6 +399,8 @@ def _gripper(value: Any, info: ValidationInfo) -> Any:
 class CandidateFile(Model):
     """One object and the grasp candidates to score on it. SI units (metres, kilograms,
     newtons); vectors in the object frame; paths relative to the file."""
+
+    document: ClassVar[str] = "candidate file"
 
     version: Version = Field(description="file format version")
     object: ObjectSpec
