@@ -7,6 +7,8 @@ Each check is defined once here; input files wrap them to name the file and the 
 from __future__ import annotations
 
 import math
+import stat
+from pathlib import Path
 
 import numpy as np
 
@@ -79,3 +81,27 @@ def readonly(value) -> np.ndarray:
     arr = np.array(value) if not isinstance(value, np.ndarray) else value
     arr.flags.writeable = False
     return arr
+
+
+def special_file(path) -> str | None:
+    """What ``path`` is when it exists but is neither a regular file nor a folder (e.g.
+    ``'a named pipe'``), else None.
+
+    Found by ``stat`` alone: opening a named pipe waits for a writer, and reading a device
+    (``/dev/zero``) may never end.
+    """
+    try:
+        mode = Path(path).stat().st_mode
+    except (OSError, ValueError):  # missing or unreadable: the caller's open says which
+        return None
+    if stat.S_ISREG(mode) or stat.S_ISDIR(mode):
+        return None
+    return next((what for test, what in _SPECIAL_FILES if test(mode)), "not a regular file")
+
+
+_SPECIAL_FILES = (
+    (stat.S_ISFIFO, "a named pipe"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISSOCK, "a socket"),
+)

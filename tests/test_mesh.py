@@ -356,8 +356,8 @@ def test_missing_file(tmp_path):
     with pytest.raises(MeshError, match=r"missing\.stl: no such file") as excinfo:
         load_mesh(path)
     assert_mesh_error(excinfo, path, "no such file")
-    with pytest.raises(MeshError, match="no such file"):
-        load_mesh(tmp_path)  # a directory
+    with pytest.raises(MeshError, match="is a folder, not a mesh file"):
+        load_mesh(tmp_path)
 
 
 @pytest.mark.parametrize(

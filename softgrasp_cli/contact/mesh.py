@@ -22,6 +22,11 @@ from .collision import MeshBVH
 
 #: Scale of each accepted ``units`` value to metres.
 UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+#: Bounding-box diagonals (m) and mass densities (kg/m^3) of graspable objects: outside
+#: them a unit is likely wrong (a factor of 10 to 1000 in size, 10^3 to 10^9 in density).
+#: Densities span expanded foam (about 15) to tungsten (19,300).
+PLAUSIBLE_SIZE = (0.005, 2.0)
+PLAUSIBLE_DENSITY = (10.0, 25_000.0)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -87,19 +92,77 @@ def load_mesh(path, units: str = "m") -> PreparedMesh:
     path = Path(path)
     if units not in UNITS:
         raise MeshError(path, f"units must be one of {sorted(UNITS)}, got {units!r}")
+    special = checks.special_file(path)  # before any open: a named pipe would block it
+    if special is not None:
+        raise MeshError(path, f"is {special}, not a mesh file")
+    if path.is_dir():
+        raise MeshError(path, "is a folder, not a mesh file")
     if not path.is_file():
         raise MeshError(path, "no such file")
+    if path.suffix.lower() == ".stl":
+        fault = _stl_fault(path)
+        if fault is not None:
+            raise MeshError(path, f"cannot read mesh: {fault}")
     try:
         # materials and textures are not needed, and would need optional image packages
         loaded = trimesh.load(path, force="mesh", process=False, skip_materials=True)
     except ImportError as exc:
-        raise MeshError(path, f"cannot read mesh: not a valid mesh file, or one that needs an optional package ({exc})") from exc
+        if exc.name == _TEXT_GUESSER:
+            why = f"not a valid {_format(path)} file: its bytes are not text, where {_format(path)} is read as text"
+        else:
+            why = f"not a valid mesh file, or one that needs an optional package ({exc})"
+        raise MeshError(path, f"cannot read mesh: {why}") from exc
     except Exception as exc:  # trimesh raises many types for bad files
         raise MeshError(path, f"cannot read mesh: {exc}") from exc
     if not isinstance(loaded, trimesh.Trimesh):
         raise MeshError(path, "file holds no triangle mesh")
+    if len(loaded.faces) == 0 and path.suffix.lower() == ".stl":
+        raise MeshError(path, "cannot read mesh: an ASCII STL with no complete 'facet ... endfacet' triangle (truncated?)")
     scaled = trimesh.Trimesh(np.asarray(loaded.vertices) * UNITS[units], loaded.faces, process=False)
     return prepare_mesh(scaled, name=str(path))
+
+
+#: trimesh's fallback for text that is not UTF-8; absent, the import fails on binary bytes
+#: given to a text reader.
+_TEXT_GUESSER = "charset_normalizer"
+#: Binary STL: an 80-byte header, a uint32 triangle count, then 50 bytes per triangle.
+_STL_HEADER, _STL_TRIANGLE = 84, 50
+
+
+def _format(path) -> str:
+    return path.suffix.lstrip(".").upper() or "mesh"
+
+
+def _stl_fault(path) -> str | None:
+    """Why a .stl file is neither a binary nor an ASCII STL, or None when it may be one.
+
+    A binary STL's size follows from its triangle count; an ASCII STL begins with
+    ``solid``. Anything else (an OBJ renamed, a truncated download) is said as such, not
+    read as an STL with no triangles.
+    """
+    size = path.stat().st_size
+    with open(path, "rb") as f:
+        head = f.read(_STL_HEADER)
+    count = int.from_bytes(head[80:84], "little") if size >= _STL_HEADER else 0
+    expected = _STL_HEADER + _STL_TRIANGLE * count
+    if size == expected:
+        return None
+    if _is_text(head):
+        if head.lstrip().lower().startswith(b"solid"):
+            return None
+        return "not an STL file: text, but not an ASCII STL (one begins with 'solid'): another format named .stl?"
+    if size < _STL_HEADER:
+        return f"not an STL file: {size} bytes, shorter than a binary STL's {_STL_HEADER}-byte header"
+    return (f"not an STL file: binary, but a binary STL of {count} triangles would be {expected} "
+            f"bytes, not {size} (truncated, or another format)")
+
+
+def _is_text(head: bytes) -> bool:
+    try:
+        text = head.decode("utf-8")
+    except UnicodeDecodeError:  # also a character cut by the read: the size check then speaks
+        return False
+    return all(c.isprintable() or c.isspace() for c in text)
 
 
 def prepare_mesh(mesh: trimesh.Trimesh, name: str = "<memory>") -> PreparedMesh:
@@ -144,7 +207,12 @@ def prepare_mesh(mesh: trimesh.Trimesh, name: str = "<memory>") -> PreparedMesh:
     if flip.any():
         faces = faces.copy()
         faces[flip] = faces[flip][:, ::-1]
-    cross, signed = _crosses(vertices, faces)
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    center = (lo + hi) / 2.0
+    # tetrahedra to the box centre, not to the origin: their volumes stay the size of the
+    # mesh's, which sum without cancellation however far the mesh lies from the origin
+    local = vertices - center
+    cross, signed = _crosses(local, faces)
     doubled = np.linalg.norm(cross, axis=1)
     normals = cross / doubled[:, None]
     areas = doubled / 2.0
@@ -153,13 +221,12 @@ def prepare_mesh(mesh: trimesh.Trimesh, name: str = "<memory>") -> PreparedMesh:
     watertight = bool(half.n_border == 0 and len(half.extra) == 0 and adjacency.half_edges(faces).consistent.all())
     volume = float(signed.sum() / 6.0)
     if watertight and volume > 0.0:
-        tri = vertices[faces]
-        com = ((tri.sum(axis=1) / 4.0) * signed[:, None]).sum(axis=0) / (6.0 * volume)
+        tri = local[faces]
+        com = center + ((tri.sum(axis=1) / 4.0) * signed[:, None]).sum(axis=0) / (6.0 * volume)
     else:
         volume = float("nan")
-        com = (vertices[faces].mean(axis=1) * areas[:, None]).sum(axis=0) / areas.sum()
+        com = center + (local[faces].mean(axis=1) * areas[:, None]).sum(axis=0) / areas.sum()
         warnings.append("mesh is not watertight: centre of mass taken as the area-weighted surface centroid")
-    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
     return PreparedMesh(
         name=name,
         vertices=checks.readonly(vertices),
@@ -171,10 +238,38 @@ def prepare_mesh(mesh: trimesh.Trimesh, name: str = "<memory>") -> PreparedMesh:
         watertight=watertight,
         volume=volume,
         center_of_mass=checks.readonly(com),
-        center=checks.readonly((lo + hi) / 2.0),
+        center=checks.readonly(center),
         radius=float(np.linalg.norm(hi - lo) / 2.0),
         warnings=tuple(warnings),
     )
+
+
+def implausible(mesh: PreparedMesh, mass: float) -> tuple:
+    """Warnings when the object's size or mass density is not a graspable object's.
+
+    The size is the bounding-box diagonal (``PLAUSIBLE_SIZE``); the density ``mass /
+    volume`` is judged for watertight meshes only (``PLAUSIBLE_DENSITY``). Each message
+    names the likely unit mistake.
+    """
+    out = []
+    size = 2.0 * mesh.radius
+    small, large = PLAUSIBLE_SIZE
+    if size > large:
+        out.append(f"the object is {size:.3g} m across (bounding-box diagonal), large for a grasped "
+                   f"object: is the mesh in mm or cm but read as m (object.units)?")
+    elif size < small:
+        out.append(f"the object is {size:.3g} m across (bounding-box diagonal), small for a grasped "
+                   f"object: is the mesh in m but read as mm or cm (object.units)?")
+    if mesh.watertight:
+        density = mass / mesh.volume
+        low, high = PLAUSIBLE_DENSITY
+        if density < low:
+            out.append(f"mass / mesh volume is {density:.3g} kg/m^3, lighter than any solid: is the "
+                       f"mesh in mm or cm but read as m (object.units), or the mass not in kg?")
+        elif density > high:
+            out.append(f"mass / mesh volume is {density:.3g} kg/m^3, denser than any solid: is the "
+                       f"mass in g but read as kg (object.mass), or the mesh in m but read as mm or cm?")
+    return tuple(out)
 
 
 def _inward(vertices, faces, labels, bvh) -> np.ndarray:

@@ -22,6 +22,11 @@ LP_TOL = 1e-9
 #: `ferrari_canny` with gws="linf": the Minkowski sum's vertices at most (their number is
 #: the product of the per-finger counts; Qhull in 6-D slows past this).
 MAX_VERTICES = 5000
+#: Upper bounds of ``edges`` and ``soft_samples``: the cost grows with them (Qhull in 6-D,
+#: one LP column per generator) and, past them, Qhull's exact hull of the soft samples fails
+#: (400 samples per finger on the bleach bottle) while the value has long converged.
+MAX_EDGES = 64
+MAX_SOFT_SAMPLES = 200
 #: The primitive wrenches must span 6-D to this (singular-value) tolerance, and an epsilon
 #: below EPSILON_ZERO is 0: rounding of the hull.
 RANK_TOL = 1e-9
@@ -39,6 +44,11 @@ def _check_t1(t1, normals):
     if np.any(nt < tolerances.PARALLEL):
         raise ValueError(f"Expected t1 not parallel to the normals, got {t1.tolist()!r}")
     return t1 / nt[:, None]
+
+
+def _check_count(name, value, most):
+    if int(value) != value or not 3 <= value <= most:
+        raise ValueError(f"Expected {name} an integer in [3, {most}], got {value!r}")
 
 
 def _finger_generators(normals, t1, e_n, mu, samples_circle, samples_sphere):
@@ -92,7 +102,7 @@ def linearised_quality(points, normals, t1, e_n, *, mu, f_max, center, edges=8, 
     t1 : (m, 3) float
         Pad axes fixing the phase of the edges (made orthogonal to the normals).
     edges : int
-        Friction-cone edges (and meridians) per contact, >= 3.
+        Friction-cone edges (and meridians) per contact, 3 to MAX_EDGES (64).
 
     Returns
     -------
@@ -103,8 +113,7 @@ def linearised_quality(points, normals, t1, e_n, *, mu, f_max, center, edges=8, 
     t1 = _check_t1(t1, normals)
     mu, f_max = checks.positive(mu, "mu"), checks.positive(f_max, "f_max")
     l1 = check_gws(gws)
-    if int(edges) != edges or edges < 3:
-        raise ValueError(f"Expected edges an integer >= 3, got {edges!r}")
+    _check_count("edges", edges, MAX_EDGES)
     if degenerate_reason(points, e_n) is not None:
         return 0.0
     gens = _finger_generators(normals, t1, e_n, mu, int(edges), _latlong_sphere(int(edges)))
@@ -181,7 +190,8 @@ def ferrari_canny(points, normals, t1, e_n, *, mu, center, torque_length, edges=
     torque_length : float
         ``rho`` in m, > 0 (GraspIt: the object's largest radius about the centre of mass).
     edges, soft_samples : int
-        Primitives per point contact and per soft contact.
+        Primitives per point contact (3 to MAX_EDGES, 64) and per soft contact (3 to
+        MAX_SOFT_SAMPLES, 200).
     gws : {"l1", "linf"}
 
     Returns
@@ -193,14 +203,15 @@ def ferrari_canny(points, normals, t1, e_n, *, mu, center, torque_length, edges=
     ------
     ValueError
         On invalid input, or ``gws="linf"`` with more than 5000 Minkowski-sum vertices.
+    RuntimeError
+        Qhull fails on the wrenches, exact and joggled: no epsilon is known.
     """
     points, normals, e_n, center = check_grasp(points, normals, e_n, center)
     t1 = _check_t1(t1, normals)
     mu, rho = checks.positive(mu, "mu"), checks.positive(torque_length, "torque_length")
     l1 = check_gws(gws)
-    for name, v in (("edges", edges), ("soft_samples", soft_samples)):
-        if int(v) != v or v < 3:
-            raise ValueError(f"Expected {name} an integer >= 3, got {v!r}")
+    _check_count("edges", edges, MAX_EDGES)
+    _check_count("soft_samples", soft_samples, MAX_SOFT_SAMPLES)
     if len(points) == 0:
         return 0.0
     gens = _finger_generators(normals, t1, e_n, mu, int(edges), int(soft_samples))
@@ -220,10 +231,30 @@ def ferrari_canny(points, normals, t1, e_n, *, mu, center, torque_length, edges=
             wrenches = (wrenches[:, None, :] + opts[None, :, :]).reshape(-1, 6)
     if np.linalg.matrix_rank(wrenches - wrenches.mean(0), tol=RANK_TOL) < 6:
         return 0.0
-    try:
-        hull = ConvexHull(wrenches)
-    except QhullError:
-        return 0.0
-    eps = float(np.min(-hull.equations[:, -1]))
+    eps = float(np.min(-_hull(wrenches).equations[:, -1]))
     return eps if eps > EPSILON_ZERO else 0.0
 
+
+def _hull(points) -> ConvexHull:
+    """Convex hull of full-rank points; joggled (``QJ``) when Qhull fails on the exact ones.
+
+    A failure is never a value: the hull bounds epsilon, and a missing hull is not a hull
+    that misses the origin.
+
+    Raises
+    ------
+    RuntimeError
+        Qhull fails with the joggle too.
+    """
+    try:
+        return ConvexHull(points)
+    except QhullError as exact:
+        try:
+            return ConvexHull(points, qhull_options="QJ")
+        except QhullError as joggled:
+            raise RuntimeError(f"Qhull cannot build the hull of {len(points)} wrenches: "
+                               f"{_first_line(joggled)}") from exact
+
+
+def _first_line(exc) -> str:
+    return next((line.strip() for line in str(exc).splitlines() if line.strip()), type(exc).__name__)
