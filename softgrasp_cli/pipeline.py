@@ -7,6 +7,7 @@ A candidate that fails becomes a record with ``status: error``; the batch goes o
 from __future__ import annotations
 
 import logging
+import signal
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Iterable, Iterator
@@ -16,7 +17,7 @@ import numpy as np
 from .contact import pads
 from .contact.gripper import Gripper, placements
 from .input import Candidate, ContactParams, InputError, Job, build_gripper, load_job, pad_shape
-from .contact.mesh import MeshError, PreparedMesh, load_mesh
+from .contact.mesh import MeshError, PreparedMesh, implausible, load_mesh
 from .frames import pad_frame
 from .contact.patch import press_pad
 from .quality import ferrari_canny, grasp_quality, holding_forces, linearised_quality, max_weight
@@ -126,6 +127,7 @@ def scene_for(job: Job, cache: MeshCache | None = None, compare: Comparisons = C
     if com is None:
         com = mesh.center_of_mass
         warnings = mesh.warnings
+    warnings += implausible(mesh, job.object.mass)
     pad = pad_shape(job.gripper.pad) if job.gripper.pad is not None else None
     gripper = build_gripper(job.gripper, job.source, cache.get) if job.gripper.has_fingers else None
     com = np.asarray(com, float)
@@ -336,6 +338,11 @@ def score_jobs(jobs, workers: int = 1, skip: int = 0, scenes: dict | None = None
 
     A candidate's record does not depend on which worker scored it, so the output is the
     same for any number of workers. Forked workers inherit the prepared scenes.
+
+    Raises
+    ------
+    WorkerLost
+        A worker process died; every record before the candidates it held was yielded.
     """
     jobs = list(jobs)
     scenes = dict(scenes or {})
@@ -345,14 +352,73 @@ def score_jobs(jobs, workers: int = 1, skip: int = 0, scenes: dict | None = None
         for task in tasks:
             yield context.record(task)
         return
+    yield from _pool_records(jobs, scenes, compare, tasks, workers)
+
+
+#: Tasks a worker scores per request, and requests in flight per worker: small chunks keep
+#: the order of work close to the order of output, a few in flight keep every worker busy.
+CHUNK = 4
+IN_FLIGHT = 4
+
+
+class WorkerLost(RuntimeError):
+    """A worker process died (killed, or out of memory) with candidates in its hands.
+
+    Every record before the first lost candidate was yielded, in order; none after it.
+
+    Attributes
+    ----------
+    lost : list of str
+        Ids of the candidates in flight when it died, in input order (the message names
+        the first 8).
+    remaining : int
+        Candidates without a record: the lost ones and those not yet handed out.
+    """
+
+    def __init__(self, lost, remaining, note: str = ""):
+        shown = ", ".join(repr(i) for i in lost[:8]) + (f" and {len(lost) - 8} more" if len(lost) > 8 else "")
+        super().__init__(f"a worker process died while scoring candidates {shown}: "
+                         f"{remaining} candidates have no record" + (f"; {note}" if note else ""))
+        self.lost = list(lost)
+        self.remaining = remaining
+
+
+def _pool_records(jobs, scenes, compare, tasks, workers) -> Iterator[GraspRecord]:
+    """Records of ``tasks`` scored by a pool of ``workers`` processes, in order.
+
+    A pool of ``concurrent.futures`` notices a worker that dies (``multiprocessing.Pool``
+    would wait for its results for ever); the run then stops with ``WorkerLost``.
+    """
     import multiprocessing
+    from collections import deque
+    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
 
     fork = "fork" in multiprocessing.get_all_start_methods()
-    pool_context = multiprocessing.get_context("fork" if fork else "spawn")
     # a forked worker gets the prepared scenes as they are; a spawned one prepares its own
-    with pool_context.Pool(workers, initializer=_worker_init, initargs=(jobs, scenes if fork else {}, compare)) as pool:
-        # small chunks keep the order of output close to the order of work
-        yield from pool.imap(_worker_task, tasks, chunksize=4)
+    executor = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork" if fork else "spawn"),
+                                   initializer=_worker_init, initargs=(jobs, scenes if fork else {}, compare))
+    chunks = deque(tasks[i:i + CHUNK] for i in range(0, len(tasks), CHUNK))
+    pending = deque()
+    finished = False
+    try:
+        while chunks or pending:
+            try:
+                while chunks and len(pending) < IN_FLIGHT * workers:
+                    pending.append((chunks[0], executor.submit(_worker_chunk, chunks[0])))
+                    chunks.popleft()  # once handed out: a refused chunk still counts as remaining
+                records = pending[0][1].result()
+            except BrokenProcessPool:
+                lost = [candidate_id(jobs[j].candidates[k]) for chunk, _ in pending for j, k in chunk]
+                raise WorkerLost(lost, len(lost) + sum(map(len, chunks))) from None
+            pending.popleft()
+            yield from records
+        finished = True
+    finally:
+        if not finished:  # stopped early (a dead worker, Ctrl-C, the reader gone): no waiting
+            for process in list((getattr(executor, "_processes", None) or {}).values()):
+                process.terminate()
+        executor.shutdown(wait=True, cancel_futures=True)
 
 
 def score(paths: Iterable, overrides: Iterable[str] = (), workers: int = 1,
@@ -396,11 +462,14 @@ _WORKER: list = []
 
 
 def _worker_init(jobs, scenes, compare) -> None:
+    # the parent alone answers Ctrl-C and SIGTERM, and stops its workers itself
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     _WORKER[:] = [_Context(jobs, scenes, MeshCache(), compare)]
 
 
-def _worker_task(task) -> GraspRecord:
-    return _WORKER[0].record(task)
+def _worker_chunk(tasks) -> list:
+    return [_WORKER[0].record(task) for task in tasks]
 
 
 def candidate_id(candidate) -> str:

@@ -668,7 +668,8 @@ def test_a_new_kind_is_one_entry_in_the_table(box, tmp_path, monkeypatch):
         pass
 
     assert main.exit_code(Locked("locked")) == 2  # found along the class hierarchy
-    assert main.exit_code(ValueError("not ours")) is None
+    assert main.exit_code(ValueError("not ours")) == 3  # the catch-all: an internal error
+    assert main.exit_code(SystemExit(0)) is None
     path = write_yaml(tmp_path / "sym.yaml", box_doc(box, [{"id": "sym", "contacts": pair(0.0)}]))
 
     def interrupted(*args, **kwargs):

@@ -6,24 +6,42 @@ alone turns them into an exit status and one line on stderr (docs/output.md, "Ex
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import os
+import signal
 import sys
+import traceback
+import warnings
 
 import click
 
 from .. import __version__
 from ..errors import SoftgraspError
+from ..output import writers
+from ..pipeline import WorkerLost
 from .options import ConditionMet
 from .score import score
 from .validate import schema, validate
 
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread so that the run unwinds as on Ctrl-C: a whole-file
+    output's temporary file is removed, the workers are stopped."""
+
+
 #: The exit status of each way a run can stop early, found along the exception's class
-#: hierarchy (the first class of its MRO listed here wins), so a new kind (Ctrl-C, an
-#: unexpected exception) is one more entry. A run that ends normally exits 0; click's own
-#: usage errors (a bad option or value) exit 2, as a whole input or output that cannot be used.
+#: hierarchy (the first class of its MRO listed here wins). A run that ends normally exits 0;
+#: click's own usage errors (a bad option or value) exit 2, as a whole input or output that
+#: cannot be used. A signal exits 128 + its number, as shells report it.
 EXIT_CODES = {
     ConditionMet: 1,  # --fail-on met, or validate found an invalid candidate; output all written
     SoftgraspError: 2,  # a whole input or output that cannot be used
+    WorkerLost: 4,  # a worker process died; the records before its candidates are written
+    Terminated: 128 + signal.SIGTERM,  # 143
+    KeyboardInterrupt: 128 + signal.SIGINT,  # 130, Ctrl-C
+    BrokenPipeError: 128 + signal.SIGPIPE,  # 141, the reader of stdout left (| head)
+    Exception: 3,  # a fault of softgrasp: one line, the traceback with -v
 }
 
 #: Log lines of softgrasp go to the stderr of the current run.
@@ -43,14 +61,68 @@ class _Group(click.Group):
     """A click group that maps exceptions to exit codes (``EXIT_CODES``), one line on stderr."""
 
     def invoke(self, ctx):
+        verbosity = ctx.params.get("verbose", 0) - ctx.params.get("quiet", 0)
         try:
-            return super().invoke(ctx)
+            with _terminate_as_interrupt(), _numpy_warnings(verbosity):
+                try:
+                    return super().invoke(ctx)
+                finally:
+                    writers.discard_temporaries()
         except (click.ClickException, click.exceptions.Exit, click.exceptions.Abort):
             raise  # click's own: it prints them and exits (2 for bad usage)
-        except tuple(EXIT_CODES) as exc:
-            if str(exc):
+        except BaseException as exc:
+            code = exit_code(exc)
+            if code is None:  # SystemExit, GeneratorExit: not ours to map
+                raise
+            if isinstance(exc, BrokenPipeError):
+                _stdout_to_devnull()
+            elif isinstance(exc, KeyboardInterrupt):
+                pass  # the user, or the system, stopped it: the exit status says so
+            elif code == EXIT_CODES[Exception]:
+                if verbosity > 0:
+                    click.echo("".join(traceback.format_exception(exc)).rstrip(), err=True)
+                what = " ".join(f"{type(exc).__name__}: {exc}".split())
+                hint = "" if verbosity > 0 else " (run with -v for the traceback)"
+                click.echo(f"softgrasp: internal error: {what}{hint}", err=True)
+            elif str(exc):
                 click.echo(f"softgrasp: error: {exc}", err=True)
-            ctx.exit(exit_code(exc))
+            ctx.exit(code)
+
+
+def _stdout_to_devnull() -> None:
+    """Point stdout at /dev/null, so that Python's last flush of it raises no second EPIPE."""
+    try:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    except (OSError, ValueError):  # no descriptor (a test's captured stdout): nothing to flush
+        pass
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt():
+    """Raise ``Terminated`` on SIGTERM while the command runs (main thread only)."""
+    try:
+        old = signal.signal(signal.SIGTERM, _raise_terminated)
+    except ValueError:  # not the main thread: signals stay as they are
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated()
+
+
+@contextlib.contextmanager
+def _numpy_warnings(verbosity: int):
+    """With ``-q``, silence the RuntimeWarnings of numerical code (overflow, 0/0) as well:
+    a record says what went wrong with its candidate."""
+    with warnings.catch_warnings():
+        if verbosity < 0:
+            warnings.simplefilter("ignore", RuntimeWarning)
+        yield
 
 
 def configure_logging(verbosity: int) -> None:
@@ -71,7 +143,9 @@ def cli(verbose: int, quiet: int) -> None:
     """Score soft-finger grasps under gravity of unknown direction.
 
     Exit status: 0 done, 1 a --fail-on condition was met, 2 bad usage or a whole input or
-    output that cannot be used (one line on stderr names it).
+    output that cannot be used (one line on stderr names it), 3 an internal error (-v for
+    the traceback), 4 a worker process died (--resume continues a JSON Lines file), 130
+    Ctrl-C, 143 SIGTERM.
 
     \b
     Examples:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import click
 
 overrides = click.option(
@@ -16,3 +18,19 @@ class ConditionMet(Exception):
     """A command's failure condition was met (``score --fail-on``, ``validate`` finding an
     invalid candidate): not an error, the output is all written; the command group exits
     with its code (``main.EXIT_CODES``)."""
+
+
+class PositiveLength(click.ParamType):
+    """A length in metres, finite and > 0 (``nan`` and ``inf`` are usage errors: no record
+    could use them)."""
+
+    name = "length"
+
+    def convert(self, value, param, ctx):
+        try:
+            length = float(value)
+        except (TypeError, ValueError):
+            self.fail(f"{value!r} is not a number", param, ctx)
+        if not (math.isfinite(length) and length > 0.0):
+            self.fail(f"{value!r} is not a finite length > 0 (m)", param, ctx)
+        return length

@@ -2,14 +2,20 @@
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
+import hashlib
 import logging
 import sys
+import warnings
 
 import click
 
+from .. import __version__
 from ..errors import OutputError
+from ..input.documents import STDIN_NAME
 from ..output import writers
-from ..pipeline import Comparisons, candidate_id, prepare, score_jobs
+from ..pipeline import Comparisons, WorkerLost, candidate_id, prepare, score_jobs
 from ..output.records import Status
 from . import options
 from .options import ConditionMet
@@ -27,7 +33,7 @@ log = logging.getLogger(__name__)
 @click.option("-w", "--workers", default=1, show_default=True, type=click.IntRange(min=1),
               help="Worker processes; the output is the same for any number.")
 @click.option("--resume", is_flag=True,
-              help="Continue an interrupted JSON Lines run (-o FILE.jsonl): score only ids not yet in it.")
+              help="Continue an interrupted JSON Lines run (-o FILE.jsonl) with the same settings: score only ids not yet in it.")
 @click.option("--overwrite", is_flag=True,
               help="Replace an existing output file (a pipe or a device is written into without it).")
 @click.option("--fail-on", "fail_on", multiple=True, type=click.Choice(["unstable", "error"]),
@@ -38,11 +44,11 @@ log = logging.getLogger(__name__)
 @click.option("--compare", multiple=True, type=click.Choice(["linearised", "ferrari-canny"]),
               help="Also report a classical measure: q_linearised (Q with polyhedral cones) or "
                    "epsilon (Ferrari-Canny) (repeatable).")
-@click.option("--edges", default=8, show_default=True, type=click.IntRange(min=3),
+@click.option("--edges", default=8, show_default=True, type=click.IntRange(min=3, max=64),
               help="Friction-cone edges for --compare.")
-@click.option("--soft-samples", default=20, show_default=True, type=click.IntRange(min=4),
+@click.option("--soft-samples", default=20, show_default=True, type=click.IntRange(min=4, max=200),
               help="Samples of each soft contact's ellipsoid for --compare ferrari-canny.")
-@click.option("--torque-length", type=click.FloatRange(min=0.0, min_open=True),
+@click.option("--torque-length", type=options.PositiveLength(),
               help="Torque scale (m) of --compare ferrari-canny [default: the object's largest radius about its centre of mass].")
 @click.pass_context
 def score(ctx, files, output, fmt, overrides, workers, resume, overwrite, fail_on, progress,
@@ -50,8 +56,9 @@ def score(ctx, files, output, fmt, overrides, workers, resume, overwrite, fail_o
     """Score every candidate of FILES (YAML or JSON; '-' reads stdin).
 
     Records come in input order, one per candidate. Exit status: 0 done, 1 a --fail-on
-    condition was met, 2 bad usage or a whole input or output that cannot be used.
-    -o into a named pipe or a device (/dev/null, /dev/stdout) streams into it.
+    condition was met, 2 bad usage or a whole input or output that cannot be used,
+    3 an internal error, 4 a worker process died, 130 Ctrl-C, 143 SIGTERM. -o into a
+    named pipe or a device (/dev/null, /dev/stdout) streams into it.
 
     \b
     Examples:
@@ -67,6 +74,9 @@ def score(ctx, files, output, fmt, overrides, workers, resume, overwrite, fail_o
     target = writers.output_target(output)  # an unusable -o fails before any work
     if resume and (target.kind != "file" or fmt != "jsonl"):
         raise click.BadParameter("--resume continues a JSON Lines file: give -o FILE.jsonl", param_hint="--resume")
+    # one run per output file, from before its first byte is read until the run ends
+    ctx.with_resource(writers.lock_output(target))
+    target = writers.output_target(output)  # as it is now that no other run writes it
     if target.exists and not (resume or overwrite):  # pipes and devices replace nothing
         raise click.UsageError(f"{target.name} already exists. Use --overwrite to replace it, or --resume to continue it.")
     comparisons = Comparisons(linearised="linearised" in compare, ferrari_canny="ferrari-canny" in compare,
@@ -75,44 +85,118 @@ def score(ctx, files, output, fmt, overrides, workers, resume, overwrite, fail_o
     jobs, scenes = prepare(files, overrides, comparisons)
     if quiet:
         logging.getLogger("softgrasp_cli").setLevel(logging.ERROR)
+        warnings.simplefilter("ignore", RuntimeWarning)  # the command group restores the filters
     for j, job in enumerate(jobs):
         log.info("%s: %d candidates, %d invalid", job.source, len(job.candidates), len(job.errors))
         for warning in scenes[j].warnings:  # also in every record of the file
             log.warning("%s: %s", job.source, warning)
     total = sum(len(job.candidates) for job in jobs)
-    done = _already_written(target, jobs) if resume and target.exists else 0
+    settings = _settings(jobs, overrides, comparisons)
+    done, failed = _already_written(target, jobs, settings) if resume and target.exists else (0, set())
+    if target.kind == "file" and fmt == "jsonl":  # what a later --resume must match
+        writers.write_settings(target, settings)
     n_fingers = max((_finger_count(job) for job in jobs), default=0)
     show = progress if progress is not None else sys.stderr.isatty()
     if quiet or ctx.find_root().params.get("quiet"):
         show = False
 
-    failed = set()
-    with writers.open_writer(output, fmt, n_fingers=n_fingers, append=resume) as writer:
-        records = score_jobs(jobs, workers=workers, skip=done, scenes=scenes, compare=comparisons)
-        with click.progressbar(length=total - done, label="scoring", file=sys.stderr,
-                               hidden=not show) as bar:
-            for record in records:
-                writer.write(record)
-                bar.update(1)
-                if record.status is Status.ERROR:
-                    failed.add("error")
-                if not record.stable:
-                    failed.add("unstable")
+    try:
+        with writers.open_writer(output, fmt, n_fingers=n_fingers, append=resume) as writer:
+            # closed on the way out of the block, so that no worker outlives an interrupt
+            with contextlib.closing(score_jobs(jobs, workers=workers, skip=done, scenes=scenes,
+                                               compare=comparisons)) as records, \
+                 click.progressbar(length=total - done, label="scoring", file=sys.stderr,
+                                   hidden=not show) as bar:
+                for record in records:
+                    writer.write(record)
+                    bar.update(1)
+                    if record.status is Status.ERROR:
+                        failed.add("error")
+                    if not record.stable:
+                        failed.add("unstable")
+    except WorkerLost as exc:
+        raise WorkerLost(exc.lost, exc.remaining, _after_lost_worker(target, fmt)) from None
     log.info("wrote %d records to %s (%d already there)", total - done, writer.name, done)
     if failed & set(fail_on):
         raise ConditionMet()
 
 
-def _already_written(target, jobs) -> int:
-    """How many leading records a JSON Lines file already holds for these jobs."""
+def _after_lost_worker(target, fmt) -> str:
+    """What a run stopped by a dead worker leaves, and how to go on."""
+    if target.kind != "file":
+        return "every record before them was written"
+    if fmt == "jsonl":
+        return f"every record before them is in {target.name}: --resume scores the rest"
+    return f"{target.name} is left as it was (-o FILE.jsonl can be resumed)"
+
+
+def _already_written(target, jobs, settings: dict) -> tuple[int, set]:
+    """How many leading records a JSON Lines file already holds for these jobs, and the
+    ``--fail-on`` conditions they meet; the file's settings must be ``settings``."""
+    _check_settings(target, settings)
+    written, failed = [], set()
     try:
-        written = writers.read_jsonl_id_list(target.path)
+        for obj in writers.read_jsonl_records(target.path):
+            written.append(str(obj["id"]))
+            if obj.get("status") == Status.ERROR.value:
+                failed.add("error")
+            if obj.get("stable") is not True:  # as ``not record.stable`` of a new record
+                failed.add("unstable")
     except ValueError as exc:
         raise OutputError(f"cannot --resume: {exc}") from exc
     expected = [candidate_id(c) for job in jobs for c in job.candidates]
     if written != expected[: len(written)]:
         raise OutputError(f"cannot --resume: {target.name} does not hold the first records of these files, in order")
-    return len(written)
+    return len(written), failed
+
+
+def _settings(jobs, overrides, comparisons) -> dict:
+    """What the records of a run depend on besides the candidates' ids: softgrasp's version,
+    the ``--set`` overrides, the ``--compare`` options and the content of every input file
+    (candidate files, meshes, gripper files; standard input has no content to hash)."""
+    inputs = {}
+    for job in jobs:
+        for path in (job.source, job.object.mesh, job.gripper.path):
+            if path is not None and str(path) not in inputs:
+                inputs[str(path)] = _sha256(path)
+    return {"softgrasp": __version__, "overrides": list(overrides),
+            "compare": dataclasses.asdict(comparisons),
+            "inputs": [{"path": p, "sha256": h} for p, h in inputs.items()]}
+
+
+def _sha256(path) -> str | None:
+    if str(path) == STDIN_NAME:
+        return None
+    digest = hashlib.sha256()
+    try:
+        with open(path, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                digest.update(block)
+    except OSError:
+        return None
+    return digest.hexdigest()
+
+
+def _check_settings(target, settings: dict) -> None:
+    """Refuse to continue a file written with other settings, naming what differs."""
+    before = writers.read_settings(target)
+    if before is None:  # written by hand, or by a softgrasp that kept no settings
+        log.warning("%s: no settings file (%s): only the ids are checked", target.name,
+                    writers.settings_path(target).name)
+        return
+    differences = []
+    for key, what in (("softgrasp", "softgrasp version"), ("overrides", "--set"), ("compare", "--compare options")):
+        if before.get(key) != settings[key]:
+            differences.append(f"{what} (was {before.get(key)!r}, now {settings[key]!r})")
+    old = [(i.get("path"), i.get("sha256")) for i in before.get("inputs", ()) if isinstance(i, dict)]
+    new = [(i["path"], i["sha256"]) for i in settings["inputs"]]
+    if len(old) != len(new):
+        differences.append(f"input files (was {len(old)}, now {len(new)})")
+    else:
+        differences.extend(f"content of {path}" for (_, was), (path, now) in zip(old, new) if was != now)
+    if differences:
+        raise OutputError(f"cannot --resume: {target.name} was written with other settings: "
+                          f"{'; '.join(differences)}. Resume with the same ones, or start again with --overwrite")
 
 
 def _format(output, fmt):

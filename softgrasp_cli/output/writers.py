@@ -27,8 +27,10 @@ import math
 import os
 import re
 import secrets
+import signal
 import stat
 import sys
+import threading
 from dataclasses import dataclass, fields, is_dataclass
 from pathlib import Path
 
@@ -39,8 +41,9 @@ from .records import FingerRecord, GraspRecord
 
 __all__ = ["FORMATS", "CSV_COLUMNS", "FINGER_COLUMNS", "to_jsonable", "record_to_dict",
            "csv_header", "csv_row", "format_from_path", "Target", "output_target",
-           "open_writer", "RecordWriter",
-           "read_jsonl_ids", "read_jsonl_id_list"]
+           "open_writer", "RecordWriter", "OutputLock", "lock_output", "lock_path",
+           "read_jsonl_ids", "read_jsonl_id_list", "read_jsonl_records",
+           "settings_path", "write_settings", "read_settings"]
 
 #: Output formats and the file suffixes that select them.
 FORMATS = {"csv": (".csv",), "json": (".json",), "jsonl": (".jsonl", ".ndjson")}
@@ -197,6 +200,27 @@ def csv_header(n_fingers: int) -> list:
                                 for name in FINGER_COLUMNS]
 
 
+#: First characters that make a spreadsheet read a cell as a formula (OWASP, "CSV
+#: Injection"); a text cell starting with one gets ``FORMULA_ESCAPE`` in front.
+FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r")
+
+#: What goes in front of such a cell: a spreadsheet shows the rest as text.
+FORMULA_ESCAPE = "'"
+
+
+def _text_cell(text: str) -> str:
+    """A text cell that no spreadsheet runs as a formula: one starting with a character of
+    ``FORMULA_STARTS`` gets ``FORMULA_ESCAPE`` in front, unless the whole text is a number
+    (``-1.5``, which a spreadsheet reads as the number it is)."""
+    if not text.startswith(FORMULA_STARTS):
+        return text
+    try:
+        float(text)
+    except ValueError:
+        return FORMULA_ESCAPE + text
+    return text
+
+
 def _cell(value) -> str:
     value = to_jsonable(value)
     if value is None:
@@ -204,8 +228,24 @@ def _cell(value) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, float):
-        return repr(value)
-    return str(value)
+        return repr(value)  # numbers are never escaped: -1.79 stays a number
+    if isinstance(value, int):
+        return str(value)
+    return _text_cell(str(value))
+
+
+class _CsvRows:
+    """RFC 4180 rows ending in ``\\n``. The csv module quotes a cell holding a character of
+    the line terminator only, so a lone ``\\r`` would go out bare and a reader would end
+    the row there: a row with one is written with every cell quoted."""
+
+    def __init__(self, stream):
+        self._minimal = csv.writer(stream, lineterminator="\n")
+        self._quoted = csv.writer(stream, lineterminator="\n", quoting=csv.QUOTE_ALL)
+
+    def writerow(self, cells) -> None:
+        quoted = any("\r" in c for c in cells)
+        (self._quoted if quoted else self._minimal).writerow(cells)
 
 
 def _finger_cells(finger: FingerRecord | None) -> list:
@@ -226,7 +266,7 @@ def csv_row(rec: GraspRecord, n_fingers: int) -> list:
         raise ValueError(f"record {rec.id!r} has {len(rec.fingers)} fingers, more than the "
                          f"{n_fingers} finger columns of this CSV")
     cells = [_cell(v) for v in _values(rec, skip=("fingers",))]
-    cells[CSV_COLUMNS.index("warnings")] = WARNINGS_SEPARATOR.join(rec.warnings)
+    cells[CSV_COLUMNS.index("warnings")] = _text_cell(WARNINGS_SEPARATOR.join(rec.warnings))
     for k in range(n_fingers):
         cells.extend(_finger_cells(rec.fingers[k] if k < len(rec.fingers) else None))
     return cells
@@ -354,35 +394,78 @@ def output_target(path_or_dash) -> Target:
     return Target("file", path, real, exists=True)
 
 
+@contextlib.contextmanager
+def _signals_deferred():
+    """Hold SIGINT and SIGTERM until the block ends, then act on them as before.
+
+    Creating, renaming and removing the temporary file each take several steps; a signal
+    between two of them (its handler raising) would leave the file behind for ever.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield  # only the main thread runs Python's signal handlers
+        return
+    held = []
+    previous = {}
+    for number in (signal.SIGINT, signal.SIGTERM):
+        previous[number] = signal.signal(number, lambda signum, frame: held.append(signum))
+    try:
+        yield
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, handler)
+        for number in dict.fromkeys(held):
+            signal.raise_signal(number)
+
+
+#: Temporary files of ``_AtomicFile`` neither committed nor discarded yet, by path.
+_LIVE: dict = {}
+
+
+def discard_temporaries() -> None:
+    """Remove every temporary file this process still holds: the CLI's last act, so that a
+    signal landing between two steps of the writer's own clean-up leaves nothing behind."""
+    for atomic in list(_LIVE.values()):
+        atomic.discard()
+
+
 class _AtomicFile:
     """A text file written under a temporary name in the target's folder and renamed over
-    the target on ``commit``; ``discard`` removes it."""
+    the target on ``commit``; ``discard`` removes it. A signal (Ctrl-C, SIGTERM) during
+    either step is acted on once the step is done, and the file is listed in ``_LIVE`` from
+    its creation to its end, so it never outlives the run."""
 
     def __init__(self, target: Path, name: str):
         self.target = target
         self.name = name
         folder = target.parent
-        while True:
-            tmp = folder / f".{target.name}.{secrets.token_hex(6)}.tmp"
-            try:  # 0o666 & ~umask, like an ordinary new file
-                fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-                break
-            except FileExistsError:
-                continue
-            except OSError as exc:
-                raise OutputError(f"{name}: cannot write in folder {folder}: "
-                                  f"{exc.strerror}") from exc
-        self.tmp = tmp
-        self.file = os.fdopen(fd, "w", encoding="utf-8", newline="")
+        with _signals_deferred():
+            while True:
+                tmp = folder / f".{target.name}.{secrets.token_hex(6)}.tmp"
+                try:  # 0o666 & ~umask, like an ordinary new file
+                    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+                    break
+                except FileExistsError:
+                    continue
+                except OSError as exc:
+                    raise OutputError(f"{name}: cannot write in folder {folder}: "
+                                      f"{exc.strerror}") from exc
+            self.tmp = tmp
+            _LIVE[tmp] = self
+            self.file = os.fdopen(fd, "w", encoding="utf-8", newline="")
 
     def commit(self) -> None:
         try:
-            self.file.flush()
-            os.fsync(self.file.fileno())
-            self.file.close()
-            os.replace(self.tmp, self.target)
+            with _signals_deferred():
+                try:
+                    self.file.flush()
+                    os.fsync(self.file.fileno())
+                    self.file.close()
+                    os.replace(self.tmp, self.target)
+                    _LIVE.pop(self.tmp, None)
+                except BaseException:
+                    self.discard()
+                    raise
         except OSError as exc:
-            self.discard()
             raise OutputError(f"{self.name}: cannot write: {exc.strerror}") from exc
         try:  # make the rename itself durable
             dir_fd = os.open(self.target.parent, os.O_RDONLY)
@@ -396,13 +479,15 @@ class _AtomicFile:
             os.close(dir_fd)
 
     def discard(self) -> None:
-        try:
-            self.file.close()
-        finally:
+        with _signals_deferred():
             try:
-                os.unlink(self.tmp)
-            except FileNotFoundError:
-                pass
+                self.file.close()
+            finally:
+                try:
+                    os.unlink(self.tmp)
+                except FileNotFoundError:
+                    pass
+                _LIVE.pop(self.tmp, None)
 
 
 def _truncate_partial_line(path: Path) -> None:
@@ -451,7 +536,7 @@ class RecordWriter:
         self._count = 0
         self._closed = False
         if fmt == "csv":
-            self._csv = csv.writer(stream, lineterminator="\n")
+            self._csv = _CsvRows(stream)
             if n_fingers is None:
                 self._buffer = []  # finger count unknown: rows wait for close()
             else:
@@ -622,6 +707,102 @@ def open_writer(path_or_dash, fmt: str | None = None, *, n_fingers: int | None =
                         name=target.name)
 
 
+# --------------------------------------------------------------------------------------
+# One run per output
+
+
+def lock_path(target: Target) -> Path:
+    """The lock file of a file target: ``.<name>.lock`` beside the file it names."""
+    return target.real.parent / f".{target.real.name}.lock"
+
+
+class OutputLock:
+    """An exclusive lock on a file target, held from before the first byte is read or
+    written until the run ends: a second run on the same output is refused.
+
+    The lock is ``flock`` on ``lock_path(target)``, which holds the holder's pid. The kernel
+    drops the lock of a process that dies (even by SIGKILL), so a stale file never blocks;
+    the file is removed on release, and a run that locked a file since removed tries again.
+    """
+
+    def __init__(self, target: Target):
+        self.target = target
+        self.path = lock_path(target)
+        self._fd: int | None = None
+
+    def acquire(self) -> "OutputLock":
+        """Take the lock or raise ``OutputError`` naming its holder."""
+        import fcntl  # POSIX only; imported here so that the writers load anywhere
+
+        while True:
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
+            except OSError as exc:
+                raise OutputError(f"{self.target.name}: cannot write in folder "
+                                  f"{self.path.parent}: {exc.strerror}") from exc
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = _read_pid(fd)
+                os.close(fd)
+                who = f"pid {holder}" if holder else "another process"
+                raise OutputError(f"{self.target.name}: in use by another softgrasp run "
+                                  f"({who}, lock {self.path}); wait for it to end or write "
+                                  f"elsewhere") from None
+            except OSError as exc:
+                os.close(fd)
+                raise OutputError(f"{self.target.name}: cannot lock {self.path}: "
+                                  f"{exc.strerror}") from exc
+            if _same_file(fd, self.path):
+                break
+            os.close(fd)  # removed by the run that held it: lock the new one
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        self._fd = fd
+        return self
+
+    def release(self) -> None:
+        """Remove the lock file and drop the lock (removed first, while still held)."""
+        if self._fd is None:
+            return
+        fd, self._fd = self._fd, None
+        try:
+            os.unlink(self.path)
+        except OSError:
+            pass
+        finally:
+            os.close(fd)
+
+    def __enter__(self) -> "OutputLock":
+        return self.acquire()
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self.release()
+
+
+def lock_output(target: Target) -> contextlib.AbstractContextManager:
+    """A context manager holding ``OutputLock(target)`` for a file target; nothing for
+    standard output, a pipe or a device (there is no file to keep whole)."""
+    return OutputLock(target) if target.kind == "file" else contextlib.nullcontext()
+
+
+def _read_pid(fd: int) -> int | None:
+    try:
+        text = os.pread(fd, 32, 0).decode("ascii", "replace").strip()
+    except OSError:
+        return None
+    return int(text) if text.isdigit() else None
+
+
+def _same_file(fd: int, path: Path) -> bool:
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        return False
+    here = os.fstat(fd)
+    return (st.st_dev, st.st_ino) == (here.st_dev, here.st_ino)
+
+
 def read_jsonl_ids(path) -> set:
     """The ids of the records in a JSON Lines file.
 
@@ -633,16 +814,25 @@ def read_jsonl_ids(path) -> set:
 def read_jsonl_id_list(path) -> list:
     """The ids of the records in a JSON Lines file, in file order (for ``--resume``).
 
+    See ``read_jsonl_records`` for the rules.
+    """
+    return [str(obj["id"]) for obj in read_jsonl_records(path)]
+
+
+def read_jsonl_records(path):
+    """Yield the records of a JSON Lines file as dicts, in file order (for ``--resume``).
+
     A last line without its newline (a run killed while writing it) is ignored. A missing
-    file has no ids.
+    file has no records.
 
     Parameters
     ----------
     path : str or Path
 
-    Returns
-    -------
-    ids : list of str
+    Yields
+    ------
+    record : dict
+        With an ``id``.
 
     Raises
     ------
@@ -650,11 +840,10 @@ def read_jsonl_id_list(path) -> list:
         When a complete line is not a JSON object with an ``id``.
     """
     path = Path(path)
-    ids: list = []
     try:
         f = open(path, "rb")
     except FileNotFoundError:
-        return ids
+        return
     with f:
         for number, line in enumerate(f, start=1):
             if not line.endswith(b"\n"):
@@ -667,5 +856,57 @@ def read_jsonl_id_list(path) -> list:
                 raise ValueError(f"{path}: line {number}: not valid JSON") from None
             if not isinstance(obj, dict) or "id" not in obj:
                 raise ValueError(f"{path}: line {number}: not a record with an 'id'")
-            ids.append(str(obj["id"]))
-    return ids
+            yield obj
+
+
+# --------------------------------------------------------------------------------------
+# The settings a JSON Lines file was written with (``--resume``)
+
+
+def settings_path(target: Target) -> Path:
+    """The settings sidecar of a file target: ``<name>.meta.json`` beside the file."""
+    return target.real.parent / f"{target.real.name}.meta.json"
+
+
+def write_settings(target: Target, settings: dict) -> None:
+    """Write the settings sidecar of ``target`` (atomically, as a whole file).
+
+    Raises
+    ------
+    OutputError
+        The sidecar cannot be written.
+    """
+    path = settings_path(target)
+    atomic = _AtomicFile(path, str(path))
+    try:
+        json.dump(to_jsonable(settings), atomic.file, indent=2, allow_nan=False)
+        atomic.file.write("\n")
+    except BaseException:
+        atomic.discard()
+        raise
+    atomic.commit()
+
+
+def read_settings(target: Target) -> dict | None:
+    """The settings sidecar of ``target``, or None when there is none.
+
+    Raises
+    ------
+    OutputError
+        The sidecar cannot be read or is not a JSON object.
+    """
+    path = settings_path(target)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        return None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise OutputError(f"{path}: cannot read: {getattr(exc, 'strerror', None) or exc}") from exc
+    try:
+        settings = json.loads(text)
+    except ValueError:
+        settings = None
+    if not isinstance(settings, dict):
+        raise OutputError(f"{path}: not a settings file (a JSON object); remove it to resume "
+                          f"without checking the settings")
+    return settings
