@@ -17,6 +17,7 @@ import numpy as np
 from .contact import pads
 from .contact.gripper import Gripper, placements
 from .input import Candidate, ContactParams, InputError, Job, build_gripper, load_job, pad_shape
+from .input.fields import center_fault
 from .contact.mesh import MeshError, PreparedMesh, implausible, load_mesh
 from .frames import pad_frame
 from .contact.patch import press_pad
@@ -127,6 +128,8 @@ def scene_for(job: Job, cache: MeshCache | None = None, compare: Comparisons = C
     if com is None:
         com = mesh.center_of_mass
         warnings = mesh.warnings
+    elif (fault := center_fault(com, mesh.center, mesh.radius)) is not None:
+        raise InputError(job.source, None, "object.center_of_mass", fault)
     warnings += implausible(mesh, job.object.mass)
     pad = pad_shape(job.gripper.pad) if job.gripper.pad is not None else None
     gripper = build_gripper(job.gripper, job.source, cache.get) if job.gripper.has_fingers else None

@@ -88,6 +88,11 @@ def _beyond(match: str) -> str | None:
     return next((why for word, why in rules if word in match), None)
 
 
+def _bounded(value: str, match: str) -> str | None:
+    """`_beyond` for a field with a range: an infinity is beyond its maximum."""
+    return None if "inf" in value else _beyond(match)
+
+
 BAD: list[Bad] = []
 
 # test_config's tables
@@ -96,7 +101,7 @@ for units, match in tc.UNITS_ERRORS:
         "units: m", f"units: {units}"))))
 for mass, match in tc.MASS_ERRORS:
     BAD.append(Bad(f"mass-{mass}", _text(tc.job_text(tc.good()).replace(
-        "mass: 0.5", f"mass: {mass}")), beyond_schema=_beyond(match)))
+        "mass: 0.5", f"mass: {mass}")), beyond_schema=_bounded(mass, match)))
 for contact, match in tc.CONTACT_PARAM_ERRORS:
     BAD.append(Bad(f"contact-{contact}", _text(tc.HEADER + f"contact: {contact}\n"
                                                + tc.candidates(tc.good())),
@@ -104,7 +109,7 @@ for contact, match in tc.CONTACT_PARAM_ERRORS:
 for gravity, match in tc.GRAVITY_ERRORS:
     BAD.append(Bad(f"gravity-{gravity}", _text(tc.HEADER + f"gravity: {gravity}\n"
                                                + tc.candidates(tc.good())),
-                   beyond_schema=_beyond(match)))
+                   beyond_schema=_bounded(gravity, match)))
 for contact, field, match in tc.CONTACT_FIELD_ERRORS:
     BAD.append(Bad(f"contact-field-{contact}", _text(_contact(contact)),
                    beyond_schema=_beyond(match)))
@@ -204,7 +209,7 @@ def _cli_doc(change) -> Callable[[Path], None]:
 
 _CLI_BEYOND = {"bad-yaml": NOT_READABLE, "missing-mesh": FILES,
                "unreadable-mesh": "whether a file holds a mesh is found by loading it",
-               "nan-mass": NON_FINITE, "inf-f_max": NON_FINITE}
+               "nan-mass": NON_FINITE}  # an infinity is beyond a bounded field's maximum
 for name, (change, _) in test_cli.WHOLE_FILE_ERRORS.items():
     BAD.append(Bad(f"cli-{name}", _cli_doc(change), beyond_schema=_CLI_BEYOND.get(name)))
 

@@ -221,11 +221,12 @@ def test_a_1_mb_id_aliased_1500_times_gives_one_short_line(folder):
         tracemalloc.stop()
     assert result.exit_code == 2, result.output[:300]
     assert result.stdout == ""
-    # the characters bound is the file size bound: 65 aliases of 2^20 exceed 2^26; the line
-    # is the anchor's
+    # the characters bound is the file size bound: the first alias of 2^20 beyond it
+    # refuses the file; the line is the anchor's
     assert result.stderr == (
         f"softgrasp: error: input.yaml: line 4, column 10: aliases expand to more than "
-        f"{MAX_ALIAS_CHARS} characters (after 65 aliases); refusing a file that would blow "
+        f"{MAX_ALIAS_CHARS} characters (after {MAX_ALIAS_CHARS // 2**20 + 1} aliases); "
+        f"refusing a file that would blow "
         f"up in memory or output\n")
     assert peak < 40 * 2**20, peak  # the 1 MB text a few times over, not 1.5 GB
 

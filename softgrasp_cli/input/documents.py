@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import gc
 import json
+import os
 import re
+import stat
 import sys
 from pathlib import Path
 from typing import Any
@@ -26,9 +28,23 @@ from ..errors import InputError, clip
 __all__ = ["read_document", "safe_load", "MAX_BYTES", "MAX_ALIAS_NODES", "MAX_ALIAS_CHARS",
            "STDIN_NAME"]
 
-#: Largest candidate (or gripper) file read, bytes: far above any planner's output for one
-#: object, far below what would hurt the machine once parsed.
-MAX_BYTES = 64 * 2**20
+#: Largest candidate (or gripper) file read, bytes. Parsed YAML takes about 50 times its
+#: size in memory (the node tree of every scalar), JSON about 12 times. Measured with
+#: ``load_job`` on block-style YAML (two contacts a candidate, 3,560 a MiB) and indented
+#: JSON, peak resident memory including the ~100 MiB of imports, 2 cores:
+#:
+#: ===========  ==================  ==================
+#: file         YAML: time, memory  JSON: time, memory
+#: ===========  ==================  ==================
+#: 1 MiB        0.4 s,   154 MiB    0.2 s,   115 MiB
+#: 5 MiB        2.2 s,   359 MiB    0.8 s,   172 MiB
+#: 10 MiB       4.6 s,   617 MiB    1.5 s,   244 MiB
+#: 20 MiB       9.4 s,  1133 MiB    3.2 s,   386 MiB
+#: ===========  ==================  ==================
+#:
+#: (JSON files of 1.2, 6.1, 12.3 and 24.6 MiB). 10 MiB, some 35,000 candidates, keeps a
+#: YAML file well under 1 GB; more candidates go in several files.
+MAX_BYTES = 10 * 2**20
 
 #: Most nodes that aliases may expand to, summed over every alias of a document. A normal
 #: file reuses a pad or a pose a few thousand times; "billion laughs" needs 10^9.
@@ -262,8 +278,21 @@ def _json_load(text: str, source: str) -> Any:
         raise InputError(source, None, None, "invalid JSON: nested too deeply") from None
 
 
+def _too_large(source: str, max_bytes: int) -> InputError:
+    return InputError(source, None, None, f"larger than the limit of {max_bytes} bytes "
+                      f"({max_bytes / 2**20:.4g} MiB); split the candidates over several "
+                      f"files (JSON takes a quarter of the memory YAML does)")
+
+
 def _read_bytes(stream, source: str, max_bytes: int) -> bytes:
+    # a regular file too large is refused unread; a pipe is read up to max_bytes + 1 bytes,
     # in pieces: one read(max_bytes + 1) holds that much memory for any file, however small
+    try:
+        info = os.fstat(stream.fileno())
+    except (AttributeError, OSError, ValueError):  # io.BytesIO, CliRunner's stdin
+        info = None
+    if info is not None and stat.S_ISREG(info.st_mode) and info.st_size > max_bytes:
+        raise _too_large(source, max_bytes)
     chunks = []
     total = 0
     while total <= max_bytes:
@@ -272,12 +301,9 @@ def _read_bytes(stream, source: str, max_bytes: int) -> bytes:
             break
         chunks.append(chunk.encode("utf-8") if isinstance(chunk, str) else chunk)
         total += len(chunks[-1])
-    data = b"".join(chunks)
-    if len(data) > max_bytes:
-        raise InputError(source, None, None, f"larger than the limit of {max_bytes} bytes "
-                         f"({max_bytes / 2**20:.4g} MiB); split the candidates over "
-                         f"several files")
-    return data
+    if total > max_bytes:
+        raise _too_large(source, max_bytes)
+    return b"".join(chunks)
 
 
 def _decode(data: bytes, source: str) -> str:

@@ -308,6 +308,63 @@ def _rows(value) -> np.ndarray:
     return np.stack(rows)
 
 
+#: The ranges of the physical scalars of a candidate file, each (low, high, unit): wide
+#: enough for any graspable object on any planet, narrow enough that products such as
+#: ``mass * gravity`` stay finite and the solvers see lengths and forces they resolve
+#: (docs/quality.md; ``quality.measure`` bounds the grasp's own length ratios).
+RANGES = {
+    "mass": (1e-6, 1e4, "kg"),            # a milligram to ten tonnes
+    "gravity": (1e-6, 1e3, "m/s^2"),      # microgravity to beyond any planet's surface
+    "mu": (1e-3, 10.0, ""),               # near frictionless to glued rubber
+    "f_max": (1e-6, 1e6, "N"),
+    "h_max": (1e-7, 1.0, "m"),            # no deeper than the largest pad (PAD_SIZE)
+    "stiffness": (1.0, 1e16, "N/m^3"),    # k = K/h: a foam over a thick layer to steel over 1 um
+    "e_n": (0.0, 1.0, "m"),               # about a pad's radius: at most the largest pad
+}
+
+
+def within(value, name: str) -> float:
+    """A finite number inside ``RANGES[name]``; a sign fault is named as such."""
+    x = positive(value) if RANGES[name][0] > 0.0 else non_negative(value)
+    low, high, unit = RANGES[name]
+    if not low <= x <= high:
+        raise Invalid(f"must be from {low:g} to {high:g}{' ' + unit if unit else ''}, got "
+                      f"{fmt(x)}")
+    return x
+
+
+def Bounded(name: str):
+    """The field of a physical scalar, checked against ``RANGES[name]``."""
+    low, high, _ = RANGES[name]
+    return _field(lambda v: within(v, name), {"type": "number", "minimum": low, "maximum": high})
+
+
+#: Farthest a given centre of mass may lie from the mesh's bounding-box centre, in the box's
+#: half diagonals: a rigid body's centre of mass lies in its convex hull, inside one; the
+#: margin leaves room for a mesh that is part of the object. Beyond it the moments of the
+#: fingers' forces swamp the forces in the solvers' rounding (a centre 1e155 m away gave a
+#: stable q = f_max).
+CENTER_REACH = 10.0
+
+
+def center_fault(center_of_mass, mesh_center, radius: float) -> str | None:
+    """Why a given centre of mass cannot be the mesh's object's, or None: it lies more than
+    ``CENTER_REACH`` half diagonals of the mesh's bounding box from its centre."""
+    # divided first, so that a huge centre does not overflow the squares of the norm
+    off = np.abs(np.asarray(center_of_mass, float) - mesh_center) / max(radius, 1e-300)
+    if np.all(off <= CENTER_REACH):
+        far = float(np.linalg.norm(off))
+        if far <= CENTER_REACH:
+            return None
+    return (f"must lie within {CENTER_REACH:g} times the mesh's half diagonal "
+            f"({radius:.6g} m) of its bounding-box centre {fmt_vector(mesh_center)}, got "
+            f"{fmt_vector(center_of_mass)}")
+
+
+def fmt_vector(v) -> str:
+    return "[" + ", ".join(fmt(float(x)) for x in v) + "]"
+
+
 Number = _field(number, {"type": "number"})
 Positive = _field(positive, _POSITIVE)
 NonNegative = _field(non_negative, {"type": "number", "minimum": 0})

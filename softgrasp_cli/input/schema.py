@@ -28,9 +28,9 @@ from . import bundled
 from .documents import read_document
 from ..errors import InputError, clip
 from .fields import (SUPPORTED_VERSION, Choice, Direction, Identifier, Invalid, Matrix,
-                     MeshFile, NonNegative, PadSize, Positive, Quaternion, Rectangle, Text,
-                     Unit, Vector, Version, describe, join, kind_of, listing, positive,
-                     suggestion)
+                     MeshFile, PadSize, Positive, Quaternion, Rectangle, Text,
+                     Unit, Vector, Version, describe, join, kind_of, listing, suggestion,
+                     Bounded, within)
 
 __all__ = [
     "PadSpec", "ContactSpec", "PoseSpec", "Candidate", "ObjectSpec", "ContactParams",
@@ -279,7 +279,7 @@ class ObjectSpec(Model):
                                        "this file; read as an absolute path")
     units: Units = Field("m", description="units of the mesh file's coordinates (scales the "
                                           "mesh alone)")
-    mass: Positive = Field(description="kg")
+    mass: Bounded("mass") = Field(description="kg")
     center_of_mass: Vector | None = Field(
         None, description="object frame, m; default: the mesh's volume centroid (watertight) "
                           "or its area centroid, with a warning")
@@ -293,12 +293,12 @@ def _default(key: str, section: str | None = "contact"):
 class ContactParams(Model):
     """Contact and friction parameters, shared by every finger of the file."""
 
-    mu: Positive = Field(_default("mu"), description="friction coefficient")
-    f_max: Positive = Field(_default("f_max"), description="largest normal force per finger "
+    mu: Bounded("mu") = Field(_default("mu"), description="friction coefficient")
+    f_max: Bounded("f_max") = Field(_default("f_max"), description="largest normal force per finger "
                                                            "(linf) or in total (l1), N")
-    h_max: Positive = Field(_default("h_max"), description="press depth beyond first touch "
+    h_max: Bounded("h_max") = Field(_default("h_max"), description="press depth beyond first touch "
                                                            "(the pad's soft layer), m")
-    stiffness: Positive | None = Field(_default("stiffness"),
+    stiffness: Bounded("stiffness") | None = Field(_default("stiffness"),
                                        description="k = K/h, N/m^3; without it no forces are "
                                                    "reported")
     press: Choice(PRESS_MODES) = Field(_default("press"),
@@ -308,7 +308,7 @@ class ContactParams(Model):
     gws: Choice(GWS_NORMS) = Field(_default("gws"), description="grasp wrench set norm "
                                                                 "(eq. 7): linf per finger, "
                                                                 "l1 summed")
-    e_n: NonNegative | None = Field(_default("e_n"), description="m; when given, replaces "
+    e_n: Bounded("e_n") | None = Field(_default("e_n"), description="m; when given, replaces "
                                                                  "every patch's e_n")
 
     rules: ClassVar[dict] = {
@@ -408,7 +408,7 @@ class CandidateFile(Model):
         Field(None, description="a bundled gripper's name, a path to a gripper file, a "
                                 "gripper written inline, or {pad: ...}")
     contact: ContactParams | None = Field(None, description="defaults: data/defaults.yaml")
-    gravity: Positive = Field(_default("gravity", None), description="m/s^2")
+    gravity: Bounded("gravity") = Field(_default("gravity", None), description="m/s^2")
     candidates: Annotated[list[Candidate], BeforeValidator(
         lambda v: v if isinstance(v, list) else _not_a_list(v))]
 
@@ -438,7 +438,7 @@ def load_defaults(path: Path | str | None = None) -> dict:
         missing = [k for k in ContactParams.model_fields if k not in (data["contact"] or {})]
         if missing:
             raise Invalid(f"missing required key {missing[0]!r}", ("contact",))
-        positive(data["gravity"])
+        within(data["gravity"], "gravity")
     except Invalid as e:
         raise InputError(str(path), None, ".".join(map(str, e.at)) or None, e.message) from None
     try:

@@ -37,6 +37,15 @@ PAIR_TOL = 1e-6
 OFF_LINE = 1e-12
 #: Floor of a length that divides (an exact zero must not).
 _TINY = 1e-300
+#: Largest ``e_n`` accepted, as a multiple of the contacts' spread. A pad's ``e_n`` is about
+#: its radius, and a pad is no wider than the object it lies on; beyond this the torsion
+#: terms swamp the force terms in the solver's rounding (measured on two opposed pads 6 cm
+#: apart: the same digits up to e_n = 1e4 m, 18% off from 1e5 m, the bracket closed at 1e10).
+E_N_SPREAD = 1e3
+#: Largest distance of the centre of mass from a contact, as a multiple of the contacts'
+#: spread: beyond it moments swamp forces in the solver's rounding (measured on opposed pads
+#: offset across their axis: 3e-10 relative at 1e5, 2e-3 at 1e6, overflow near 1e154 m).
+REACH_SPREAD = 1e4
 #: The grasp wrench sets.
 GWS = ("linf", "l1")
 
@@ -125,8 +134,10 @@ def grasp_quality(points, normals, e_n, *, mu, f_max, center, gws="linf", tol=1e
     ------
     ValueError
         On arrays of the wrong shape, non-finite values, normals off unit length by more
-        than ``tolerances.UNIT``, negative ``e_n``, ``mu`` or ``f_max`` not positive, or an
-        unknown ``gws``.
+        than ``tolerances.UNIT``, negative ``e_n``, ``mu`` or ``f_max`` not positive, an
+        unknown ``gws``, or, for a grasp that is not degenerate, ``e_n`` above
+        ``E_N_SPREAD`` times the contacts' spread or the centre of mass farther than
+        ``REACH_SPREAD`` times it from a contact (`check_scale`).
     """
     points, normals, e_n, center = check_grasp(points, normals, e_n, center)
     mu, f_max, tol = checks.positive(mu, "mu"), checks.positive(f_max, "f_max"), checks.positive(tol, "tol")
@@ -135,6 +146,7 @@ def grasp_quality(points, normals, e_n, *, mu, f_max, center, gws="linf", tol=1e
     if degenerate is not None:
         code, text = degenerate
         return Quality(0.0, 0.0, 0.0, _degenerate_gravity(points, normals, center), text, code)
+    check_scale(points, e_n, center)
     found = None
     if len(points) == 2:  # the exact radial function and a certified triangulation
         found = twofinger.solve(points, normals, e_n, center, mu, f_max, l1, min(tol, PAIR_TOL))
@@ -181,6 +193,7 @@ def max_weight(direction, points, normals, e_n, *, mu, f_max, center, gws="linf"
     l1 = check_gws(gws)
     if degenerate_reason(points, e_n) is not None:
         return 0.0
+    check_scale(points, e_n, center)
     if len(points) == 2:
         pair = radial.make_pair(points, normals, e_n, center, mu, f_max, l1)
         w = None if pair is None else radial.weight_along(pair, -d)
@@ -209,6 +222,25 @@ def check_grasp(points, normals, e_n, center):
         raise ValueError(f"Expected e_n >= 0, got {e_n.tolist()!r}")
     center = checks.array(center, (3,), "center")
     return points, normals, e_n, center
+
+
+def check_scale(points, e_n, center) -> None:
+    """ValueError when the grasp's lengths span more than the solvers honour: ``e_n`` above
+    ``E_N_SPREAD`` times the contacts' spread, or the centre of mass farther than
+    ``REACH_SPREAD`` times it from a contact. The spread is the largest distance of a
+    contact from the first one."""
+    spread = float(np.max(np.linalg.norm(points - points[0], axis=1)))
+    # relative to the spread, so that a huge value cannot overflow on the way
+    largest = float(np.max(e_n))
+    if largest > E_N_SPREAD * spread:
+        raise ValueError(f"Expected e_n at most {E_N_SPREAD:g} times the contacts' spread "
+                         f"({spread:.6g} m), got {largest:.6g} m")
+    offsets = np.abs(center - points) / max(spread, _TINY)
+    reach = float(np.max(np.linalg.norm(offsets, axis=1))) if np.all(offsets < 1e150) else np.inf
+    if reach > REACH_SPREAD:
+        raise ValueError(f"Expected the centre of mass within {REACH_SPREAD:g} times the "
+                         f"contacts' spread ({spread:.6g} m) of every contact, got "
+                         f"{reach * spread:.6g} m")
 
 
 def degenerate_reason(points, e_n):
@@ -247,6 +279,7 @@ def _degenerate_gravity(points, normals, center):
         axis = np.array([1.0, 0.0, 0.0])
     off = center - points[0]
     off = off - (off @ axis) * axis
+    off = off / max(float(np.max(np.abs(off))), 1.0)  # a far centre must not overflow the norm
     if np.linalg.norm(off) > OFF_LINE * (1 + np.linalg.norm(d[k])):
         v = np.cross(axis, off)
     else:
