@@ -104,8 +104,10 @@ def load_mesh(path, units: str = "m") -> PreparedMesh:
         if fault is not None:
             raise MeshError(path, f"cannot read mesh: {fault}")
     try:
-        # materials and textures are not needed, and would need optional image packages
-        loaded = trimesh.load(path, force="mesh", process=False, skip_materials=True)
+        # materials and textures are not needed, and would need optional image packages; a
+        # non-finite vertex is refused below, not warned about by the STL reader's normals
+        with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+            loaded = trimesh.load(path, force="mesh", process=False, skip_materials=True)
     except ImportError as exc:
         if exc.name == _TEXT_GUESSER:
             why = f"not a valid {_format(path)} file: its bytes are not text, where {_format(path)} is read as text"

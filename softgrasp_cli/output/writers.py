@@ -311,6 +311,15 @@ def _is_stream(path) -> bool:
     return stat.S_ISFIFO(mode) or stat.S_ISCHR(mode)
 
 
+#: How messages name standard output as a target.
+STDOUT = "<stdout>"
+
+
+def _cannot_write(name: str) -> str:
+    """The start of a message for an output that refuses bytes (the reason follows)."""
+    return "cannot write to standard output" if name == STDOUT else f"{name}: cannot write"
+
+
 #: Folders whose entries are a process's open descriptors (``/dev/stdout``, ``/dev/fd/N``
 #: lead there): a name there is a descriptor to write through, not a file to replace.
 _DESCRIPTOR_FOLDER = re.compile(r"/proc/(self|thread-self|\d+)(/task/\d+)?/fd")
@@ -344,7 +353,7 @@ class Target:
     @property
     def name(self) -> str:
         """The target as messages name it."""
-        return "<stdout>" if self.path is None else str(self.path)
+        return STDOUT if self.path is None else str(self.path)
 
 
 def _through_descriptor(path: str) -> bool:
@@ -366,9 +375,11 @@ def output_target(path_or_dash) -> Target:
     ------
     OutputError
         For a folder, a socket or block device, a path whose folder is missing or not a
-        folder, or one that cannot be inspected.
+        folder, or one that cannot be inspected; for ``-`` when standard output is closed.
     """
     if str(path_or_dash) == "-":
+        if sys.stdout is None:  # started with descriptor 1 closed (``>&-``)
+            raise OutputError(f"{_cannot_write(STDOUT)}: it is closed")
         return Target("stdout")
     path = Path(path_or_dash)
     try:
@@ -523,7 +534,7 @@ class RecordWriter:
 
     def __init__(self, fmt: str, stream, *, atomic: _AtomicFile | None = None,
                  own_stream: bool = False, n_fingers: int | None = None,
-                 flush_each: bool = False, name: str = "<stdout>"):
+                 flush_each: bool = False, name: str = STDOUT):
         self.format = fmt
         self.name = name
         self._stream = stream
@@ -554,7 +565,7 @@ class RecordWriter:
         except BrokenPipeError:
             raise  # the reader left: not a fault of the output path
         except OSError as exc:
-            raise OutputError(f"{self.name}: cannot write: {exc.strerror}") from exc
+            raise OutputError(f"{_cannot_write(self.name)}: {exc.strerror}") from exc
 
     @property
     def count(self) -> int:
