@@ -29,8 +29,9 @@ from click.testing import CliRunner
 
 from softgrasp_cli.cli.main import cli
 
+from batches import can_batch, env, softgrasp_argv
+
 ROOT = Path(__file__).resolve().parents[1]
-CAN = ROOT / "meshes" / "objects" / "robosuite_can.ply"
 BAR_EXAMPLE = ROOT / "configs" / "examples" / "bar_fig10.yaml"
 
 MU, F_MAX = 0.8, 15.0  # the defaults (softgrasp_cli/data/defaults.yaml)
@@ -43,15 +44,6 @@ def q_symmetric(mu: float, f_max: float = F_MAX) -> float:
 
 # --------------------------------------------------------------------------------------
 # Helpers
-
-
-def env() -> dict:
-    old = os.environ.get("PYTHONPATH")
-    return {**os.environ, "PYTHONPATH": str(ROOT) + (os.pathsep + old if old else "")}
-
-
-def softgrasp_argv(*args) -> list:
-    return [sys.executable, "-m", "softgrasp_cli", *map(str, args)]
 
 
 def run(*args, input=None, cwd=None, timeout=120) -> subprocess.CompletedProcess:
@@ -85,20 +77,6 @@ def box_doc(mesh: Path, candidates: list, **top) -> dict:
     doc.update(top)
     doc["candidates"] = candidates
     return doc
-
-
-def can_batch(n: int) -> dict:
-    """``n`` two-pad grasps around the can, 1.2 to 3.2 cm above its centre of mass."""
-    cands = []
-    for i in range(n):
-        a = 2.0 * math.pi * i / n
-        d = [math.cos(a), math.sin(a), 0.0]
-        z = 0.012 + 0.02 * ((7 * i) % n) / n
-        cands.append({"id": f"c{i:03d}", "contacts": [
-            {"point": [-0.04 * d[0], -0.04 * d[1], z], "normal": d},
-            {"point": [0.04 * d[0], 0.04 * d[1], z], "normal": [-d[0], -d[1], 0.0]}]})
-    return {"version": 1, "object": {"mesh": str(CAN), "units": "m", "mass": 0.3},
-            "gripper": {"pad": {"rectangle": [0.01, 0.02]}}, "candidates": cands}
 
 
 def records_by_id(jsonl_text: str) -> dict:

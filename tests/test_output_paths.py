@@ -8,7 +8,6 @@ itself is the independent witness (``os.lstat``, the pipe's reader, the link's t
 
 from __future__ import annotations
 
-import csv
 import errno
 import io
 import json

@@ -10,7 +10,6 @@ same batch (byte for byte).
 from __future__ import annotations
 
 import json
-import math
 import multiprocessing
 import os
 import signal
@@ -22,40 +21,12 @@ from pathlib import Path
 
 import pytest
 import yaml
-from click.testing import CliRunner
 
 from softgrasp_cli.cli import score as score_command
-from softgrasp_cli.cli.main import cli
+
+from batches import can_batch, env, invoke, softgrasp_argv
 
 ROOT = Path(__file__).resolve().parents[1]
-CAN = ROOT / "meshes" / "objects" / "robosuite_can.ply"
-
-
-def env() -> dict:
-    old = os.environ.get("PYTHONPATH")
-    return {**os.environ, "PYTHONPATH": str(ROOT) + (os.pathsep + old if old else "")}
-
-
-def softgrasp_argv(*args) -> list:
-    return [sys.executable, "-m", "softgrasp_cli", *map(str, args)]
-
-
-def invoke(*args):
-    return CliRunner().invoke(cli, [str(a) for a in args])
-
-
-def can_batch(n: int) -> dict:
-    """``n`` two-pad grasps around the can (seconds of work for 120)."""
-    cands = []
-    for i in range(n):
-        a = 2.0 * math.pi * i / n
-        d = [math.cos(a), math.sin(a), 0.0]
-        z = 0.012 + 0.02 * ((7 * i) % n) / n
-        cands.append({"id": f"c{i:03d}", "contacts": [
-            {"point": [-0.04 * d[0], -0.04 * d[1], z], "normal": d},
-            {"point": [0.04 * d[0], 0.04 * d[1], z], "normal": [-d[0], -d[1], 0.0]}]})
-    return {"version": 1, "object": {"mesh": str(CAN), "units": "m", "mass": 0.3},
-            "gripper": {"pad": {"rectangle": [0.01, 0.02]}}, "candidates": cands}
 
 
 @pytest.fixture(scope="module")

@@ -13,18 +13,16 @@ from __future__ import annotations
 import csv
 import io
 import json
-import math
 import os
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
 import yaml
-from click.testing import CliRunner
 
-from softgrasp_cli.cli.main import cli
+
+from batches import CAN, can_batch, env, invoke, softgrasp_argv
 from softgrasp_cli.errors import OutputError
 from softgrasp_cli.output import writers
 from softgrasp_cli.output.records import GraspRecord, Status
@@ -89,38 +87,6 @@ def test_json_lines_keep_the_text_as_given(tmp_path):
 
 # --------------------------------------------------------------------------------------
 # One run per output (item 2)
-
-CAN = ROOT / "meshes" / "objects" / "robosuite_can.ply"
-
-
-def env() -> dict:
-    old = os.environ.get("PYTHONPATH")
-    return {**os.environ, "PYTHONPATH": str(ROOT) + (os.pathsep + old if old else "")}
-
-
-def softgrasp_argv(*args) -> list:
-    return [sys.executable, "-m", "softgrasp_cli", *map(str, args)]
-
-
-def invoke(*args):
-    return CliRunner().invoke(cli, [str(a) for a in args])
-
-
-def can_batch(n: int, **contact) -> dict:
-    """``n`` two-pad grasps around the can, 1.2 to 3.2 cm above its centre of mass."""
-    cands = []
-    for i in range(n):
-        a = 2.0 * math.pi * i / n
-        d = [math.cos(a), math.sin(a), 0.0]
-        z = 0.012 + 0.02 * ((7 * i) % n) / n
-        cands.append({"id": f"c{i:03d}", "contacts": [
-            {"point": [-0.04 * d[0], -0.04 * d[1], z], "normal": d},
-            {"point": [0.04 * d[0], 0.04 * d[1], z], "normal": [-d[0], -d[1], 0.0]}]})
-    doc = {"version": 1, "object": {"mesh": str(CAN), "units": "m", "mass": 0.3},
-           "gripper": {"pad": {"rectangle": [0.01, 0.02]}}, "candidates": cands}
-    if contact:
-        doc["contact"] = contact
-    return doc
 
 
 def write_yaml(path: Path, doc: dict) -> Path:

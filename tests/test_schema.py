@@ -52,11 +52,11 @@ def folder(tmp_path, monkeypatch):
 
 
 def test_the_schemas_are_valid_draft_2020_12_and_printed_by_the_cli():
-    for schema, args in ((candidate_schema(), ["schema"]),
-                         (gripper_schema(), ["schema", "--gripper"])):
-        jsonschema.Draft202012Validator.check_schema(schema)
+    for declared, args in ((candidate_schema(), ["schema"]),
+                           (gripper_schema(), ["schema", "--gripper"])):
+        jsonschema.Draft202012Validator.check_schema(declared)
         result = CliRunner().invoke(cli, args)
-        assert result.exit_code == 0 and json.loads(result.stdout) == schema
+        assert result.exit_code == 0 and json.loads(result.stdout) == declared
 
 
 @pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.name)

@@ -7,14 +7,11 @@ import csv
 import io
 import json
 import os
-import stat
-import threading
 
 import hypothesis
 import numpy as np
 import pytest
 
-from softgrasp_cli.errors import OutputError
 from softgrasp_cli.output import writers as sio
 from softgrasp_cli.output.records import FingerRecord, GraspRecord, Status
 from softgrasp_cli.reasons import Reason
