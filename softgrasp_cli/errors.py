@@ -84,5 +84,10 @@ class GripperError(SoftgraspError, ValueError):
         super().__init__(f"{field}: {message}")
 
 
+class OutOfRange(SoftgraspError, ValueError):
+    """A value the numerics cannot honour (e.g. ``e_n`` or the centre of mass too far out for
+    the contacts' spread): refused with the range, never scored into a wrong number."""
+
+
 class OutputError(SoftgraspError):
     """An output that cannot be written (a missing or read-only folder, a locked file)."""

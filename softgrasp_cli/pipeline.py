@@ -16,15 +16,15 @@ import numpy as np
 
 from .contact import pads
 from .contact.gripper import Gripper, placements
+from .contact.mesh import MeshError, PreparedMesh, implausible, load_mesh
+from .contact.patch import Patch, press_pad
+from .errors import OutOfRange
+from .frames import pad_frame
 from .input import Candidate, ContactParams, InputError, Job, build_gripper, load_job, pad_shape
 from .input.fields import center_fault
-from .contact.mesh import MeshError, PreparedMesh, implausible, load_mesh
-from .frames import pad_frame
-from .contact.patch import press_pad
-from .quality import ferrari_canny, grasp_quality, holding_forces, linearised_quality, max_weight
 from .output.records import FingerRecord, GraspRecord, Status
+from .quality import ferrari_canny, grasp_quality, holding_forces, linearised_quality, max_weight
 from .reasons import Reason
-from .contact.patch import Patch
 
 log = logging.getLogger(__name__)
 
@@ -197,6 +197,10 @@ def score_candidate(scene: Scene, candidate: Candidate) -> GraspRecord:
         log.debug("candidate %s is invalid", candidate.id, exc_info=True)
         return GraspRecord(id=candidate.id, status=Status.ERROR, reason_code=Reason.INVALID_INPUT,
                            error=str(exc), warnings=scene.warnings)
+    except OutOfRange as exc:  # the grasp found on the mesh is beyond what the solver honours
+        log.debug("candidate %s is out of range", candidate.id, exc_info=True)
+        return GraspRecord(id=candidate.id, status=Status.ERROR, reason_code=Reason.INVALID_INPUT,
+                           error=f"candidate {candidate.id}: {exc}", warnings=scene.warnings)
     except Exception as exc:  # one bad candidate never takes down the batch
         log.debug("candidate %s failed", candidate.id, exc_info=True)
         return GraspRecord(id=candidate.id, status=Status.ERROR, reason_code=Reason.INTERNAL_ERROR,

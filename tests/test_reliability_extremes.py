@@ -137,3 +137,26 @@ def test_centre_of_mass_near_the_mesh_is_kept(folder):
     path = candidate_file(folder, obj="  center_of_mass: [0.0, 0.01, 0.0]\n")
     scene = scene_for(load_job(path))
     assert scene.center_of_mass.tolist() == [0.0, 0.01, 0.0]
+
+
+def test_a_grasp_beyond_the_solvers_range_is_an_invalid_candidate_not_an_internal_error(tmp_path):
+    # a 0.5 mm cube pinched by two pads with e_n fixed at 1 m: e_n is 2,000 times the
+    # contacts' spread, beyond what the solver honours (E_N_SPREAD)
+    import json
+
+    import trimesh
+
+    from softgrasp_cli import score
+    from softgrasp_cli.errors import OutOfRange
+    from softgrasp_cli.reasons import Reason
+
+    trimesh.creation.box(extents=[5e-4] * 3).export(tmp_path / "cube.stl")
+    doc = {"version": 1, "object": {"mesh": "cube.stl", "mass": 1e-4},
+           "contact": {"e_n": 1.0, "h_max": 1e-5}, "gripper": {"pad": {"rectangle": [2e-4, 2e-4]}},
+           "candidates": [{"id": "pinch", "contacts": [
+               {"point": [-1e-3, 0, 0], "normal": [1, 0, 0]}, {"point": [1e-3, 0, 0], "normal": [-1, 0, 0]}]}]}
+    (tmp_path / "c.json").write_text(json.dumps(doc))
+    record, = score([tmp_path / "c.json"])
+    assert record.reason_code is Reason.INVALID_INPUT, record
+    assert "candidate pinch" in record.error and "e_n" in record.error
+    assert issubclass(OutOfRange, ValueError)

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import checks
+from ..errors import OutOfRange
 from ..reasons import Reason
 from ..tolerances import ZERO_FORCE
 from . import general, twofinger
@@ -233,12 +234,12 @@ def check_scale(points, e_n, center) -> None:
     # relative to the spread, so that a huge value cannot overflow on the way
     largest = float(np.max(e_n))
     if largest > E_N_SPREAD * spread:
-        raise ValueError(f"Expected e_n at most {E_N_SPREAD:g} times the contacts' spread "
+        raise OutOfRange(f"Expected e_n at most {E_N_SPREAD:g} times the contacts' spread "
                          f"({spread:.6g} m), got {largest:.6g} m")
     offsets = np.abs(center - points) / max(spread, _TINY)
     reach = float(np.max(np.linalg.norm(offsets, axis=1))) if np.all(offsets < 1e150) else np.inf
     if reach > REACH_SPREAD:
-        raise ValueError(f"Expected the centre of mass within {REACH_SPREAD:g} times the "
+        raise OutOfRange(f"Expected the centre of mass within {REACH_SPREAD:g} times the "
                          f"contacts' spread ({spread:.6g} m) of every contact, got "
                          f"{reach * spread:.6g} m")
 
