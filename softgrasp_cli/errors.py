@@ -1,8 +1,8 @@
 """The one error hierarchy of softgrasp; the CLI maps each kind to an exit code (``cli.main``).
 
 A candidate that fails is a record with ``status: error``, not an exception; these are
-raised for whole inputs and outputs (a file, a mesh, a gripper, an output path) and by the
-library's public functions.
+raised for whole inputs and outputs (a file, a mesh, a gripper, an output path), for a
+batch that loses a worker, and by the library's public functions.
 """
 
 from __future__ import annotations
@@ -91,3 +91,25 @@ class OutOfRange(SoftgraspError, ValueError):
 
 class OutputError(SoftgraspError):
     """An output that cannot be written (a missing or read-only folder, a locked file)."""
+
+
+class WorkerLost(SoftgraspError, RuntimeError):
+    """A worker process died (killed, or out of memory) with candidates in its hands.
+
+    Every record before the first lost candidate was yielded, in order; none after it.
+
+    Attributes
+    ----------
+    lost : list of str
+        Ids of the candidates in flight when it died, in input order (the message names
+        the first 8).
+    remaining : int
+        Candidates without a record: the lost ones and those not yet handed out.
+    """
+
+    def __init__(self, lost, remaining, note: str = ""):
+        shown = ", ".join(repr(i) for i in lost[:8]) + (f" and {len(lost) - 8} more" if len(lost) > 8 else "")
+        super().__init__(f"a worker process died while scoring candidates {shown}: "
+                         f"{remaining} candidates have no record" + (f"; {note}" if note else ""))
+        self.lost = list(lost)
+        self.remaining = remaining

@@ -18,7 +18,7 @@ from .contact import pads
 from .contact.gripper import Gripper, placements
 from .contact.mesh import MeshError, PreparedMesh, implausible, load_mesh
 from .contact.patch import Patch, press_pad
-from .errors import OutOfRange
+from .errors import OutOfRange, WorkerLost
 from .frames import pad_frame
 from .input import Candidate, ContactParams, InputError, Job, build_gripper, load_job, pad_shape
 from .input.fields import center_fault
@@ -366,28 +366,6 @@ def score_jobs(jobs, workers: int = 1, skip: int = 0, scenes: dict | None = None
 #: the order of work close to the order of output, a few in flight keep every worker busy.
 CHUNK = 4
 IN_FLIGHT = 4
-
-
-class WorkerLost(RuntimeError):
-    """A worker process died (killed, or out of memory) with candidates in its hands.
-
-    Every record before the first lost candidate was yielded, in order; none after it.
-
-    Attributes
-    ----------
-    lost : list of str
-        Ids of the candidates in flight when it died, in input order (the message names
-        the first 8).
-    remaining : int
-        Candidates without a record: the lost ones and those not yet handed out.
-    """
-
-    def __init__(self, lost, remaining, note: str = ""):
-        shown = ", ".join(repr(i) for i in lost[:8]) + (f" and {len(lost) - 8} more" if len(lost) > 8 else "")
-        super().__init__(f"a worker process died while scoring candidates {shown}: "
-                         f"{remaining} candidates have no record" + (f"; {note}" if note else ""))
-        self.lost = list(lost)
-        self.remaining = remaining
 
 
 def _pool_records(jobs, scenes, compare, tasks, workers) -> Iterator[GraspRecord]:

@@ -17,9 +17,8 @@ import warnings
 import click
 
 from .. import __version__
-from ..errors import SoftgraspError
+from ..errors import SoftgraspError, WorkerLost
 from ..output import writers
-from ..pipeline import WorkerLost
 from .options import ConditionMet
 from .score import score
 from .validate import schema, validate

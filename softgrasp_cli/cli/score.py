@@ -12,11 +12,11 @@ import warnings
 import click
 
 from .. import __version__
-from ..errors import OutputError
+from ..errors import OutputError, WorkerLost
 from ..input.documents import STDIN_NAME
 from ..output import writers
-from ..pipeline import Comparisons, WorkerLost, candidate_id, prepare, score_jobs
 from ..output.records import Status
+from ..pipeline import Comparisons, candidate_id, prepare, score_jobs
 from . import options
 from .options import ConditionMet
 
