@@ -224,7 +224,7 @@ def _score(scene: Scene, candidate: Candidate) -> GraspRecord:
         return GraspRecord(
             id=candidate.id, status=status, q=0.0, q_lower=0.0, q_upper=0.0, mg=mg, stable=False,
             margin=-mg, max_weight=0.0 if candidate.gravity_direction is not None else None,
-            fingers=fingers, reason=reason, reason_code=code, warnings=scene.warnings,
+            fingers=fingers, reason=reason, reason_code=code, warnings=scene.warnings + candidate.warnings,
         )
     grasp = dict(
         points=np.array([p.cop for p, _, _ in patches]),
@@ -234,7 +234,7 @@ def _score(scene: Scene, candidate: Candidate) -> GraspRecord:
     )
     quality = grasp_quality(**grasp, f_max=c.f_max, gws=c.gws)
     t1 = np.array([t for _, _, t in patches])
-    weight, holding, warnings = None, None, scene.warnings
+    weight, holding, warnings = None, None, scene.warnings + candidate.warnings
     if candidate.gravity_direction is not None:
         weight = max_weight(candidate.gravity_direction, **grasp, f_max=c.f_max, gws=c.gws)
         if weight >= mg:

@@ -20,9 +20,15 @@ HOLD_EQUILIBRIUM = 1e-6
 PARALLEL = 1e-6
 
 #: Largest ``|R^T R - I|`` entry and ``|det R - 1|`` of a pose matrix in an input file, and
-#: largest deviation of its last row from ``0 0 0 1``: a matrix printed to 7 digits passes,
-#: a scaled or sheared one does not. The accepted rounding is removed (nearest rotation).
+#: largest deviation of its last row from ``0 0 0 1``, taken silently: a matrix printed to 7
+#: digits passes. The accepted rounding is removed (nearest rotation).
 ROTATION = 1e-6
+
+#: Beyond ``ROTATION`` and up to this, a pose matrix's rotation is projected to the nearest
+#: rotation with a warning in its candidate's record: a matrix printed to 4 decimals (as
+#: planners often write them, off by ~1e-4) is meant as a rotation; a scaled or sheared one
+#: (off by 1e-2 and more) is a mistake and rejected.
+ROTATION_PROJECT = 1e-3
 
 #: Grasp quality: a support value (or q) below this fraction of f_max is reported as exactly
 #: zero (no zero-moment force resists gravity in that direction); rounding of the dual.

@@ -378,6 +378,10 @@ Unit = _field(lambda v: checks.readonly(unit(v)), _array(3))
 Direction = _field(lambda v: checks.readonly(direction(v)), _array(3))
 Quaternion = _field(lambda v: checks.readonly(unit(v, 4, "a unit quaternion (w, x, y, z)")),
                     _array(4))
+#: A scalar-last quaternion (ROS, scipy); its record is scalar first, as ``Quaternion``'s.
+QuaternionXYZW = _field(
+    lambda v: checks.readonly(np.roll(unit(v, 4, "a unit quaternion (x, y, z, w)"), 1)),
+    _array(4))
 _PAD_SIZE = {"type": "number", "minimum": PAD_SIZE[0], "maximum": PAD_SIZE[1]}
 PadSize = _field(pad_size, _PAD_SIZE)
 Rectangle = _field(_rectangle, _array(2, _PAD_SIZE))

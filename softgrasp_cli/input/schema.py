@@ -18,7 +18,7 @@ from typing import Annotated, Any, ClassVar
 
 import numpy as np
 from pydantic import (AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field,
-                      ValidationError, ValidationInfo, model_validator)
+                      PrivateAttr, ValidationError, ValidationInfo, model_validator)
 from pydantic.json_schema import GenerateJsonSchema
 
 from .. import checks, tolerances
@@ -28,7 +28,7 @@ from . import bundled
 from .documents import read_document
 from ..errors import InputError, clip
 from .fields import (SUPPORTED_VERSION, Choice, Direction, Identifier, Invalid, Matrix,
-                     MeshFile, PadSize, Positive, Quaternion, Rectangle, Text,
+                     MeshFile, PadSize, Positive, Quaternion, QuaternionXYZW, Rectangle, Text,
                      Unit, Vector, Version, describe, join, kind_of, listing, suggestion,
                      Bounded, within)
 
@@ -172,56 +172,96 @@ class ContactSpec(Model):
         return self
 
 
+def rotation_deviation(r: np.ndarray) -> tuple[float, float]:
+    """``(max |R^T R - I| entry, |det R - 1|)`` of a (3, 3) matrix: how far from a rotation."""
+    return float(np.max(np.abs(r.T @ r - np.eye(3)))), abs(float(np.linalg.det(r)) - 1.0)
+
+
 def _grasp2obj(pose: "PoseSpec") -> np.ndarray:
     """The (4, 4) ``grasp2obj`` of a pose, read-only; a matrix's rotation is made exactly
-    orthonormal (the rounding it was accepted with removed)."""
+    orthonormal (its nearest rotation, the polar factor)."""
     out = np.eye(4)
     if pose.matrix is not None:
         m = pose.matrix
         if np.max(np.abs(m[3] - [0.0, 0.0, 0.0, 1.0])) > tolerances.ROTATION:
             raise Invalid(f"last row must be [0, 0, 0, 1], got {m[3].tolist()}", ("matrix", 3))
         r = m[:3, :3]
-        off = float(np.max(np.abs(r.T @ r - np.eye(3))))
-        if off > tolerances.ROTATION:
+        off, det_off = rotation_deviation(r)
+        if off > tolerances.ROTATION_PROJECT:
             raise Invalid(f"rotation part must be orthonormal (max |R^T R - I| within "
-                          f"{tolerances.ROTATION:g}), got {off:.3g}", ("matrix",))
-        det = float(np.linalg.det(r))
-        if abs(det - 1.0) > tolerances.ROTATION:
+                          f"{tolerances.ROTATION_PROJECT:g}), got {off:.3g}", ("matrix",))
+        if det_off > tolerances.ROTATION_PROJECT:
+            det = float(np.linalg.det(r))
             raise Invalid(f"rotation part must have determinant +1, got {det:.6g}"
-                          + (" (a reflection)" if det < 0 else ""), ("matrix",))
+                          + (" (a reflection)" if det < 0 else
+                             f" (|det R - 1| = {det_off:.3g}, beyond "
+                             f"{tolerances.ROTATION_PROJECT:g})"), ("matrix",))
         u, _, vt = np.linalg.svd(r)
         out[:3, :3] = u @ vt
         out[:3, 3] = m[:3, 3]
     else:
-        out[:3, :3] = matrix_from_quaternion(pose.quaternion)
+        out[:3, :3] = matrix_from_quaternion(pose.rotation)
         out[:3, 3] = pose.position
     return checks.readonly(out)
 
 
+def projection_warning(pose) -> str | None:
+    """The warning of a pose matrix whose rotation was projected beyond ``ROTATION``, or None.
+
+    ``pose`` is the pose mapping as given, already valid (``_grasp2obj`` accepted it).
+    """
+    if not isinstance(pose, dict) or pose.get("matrix") is None:
+        return None
+    off, det_off = rotation_deviation(np.array(pose["matrix"], dtype=np.float64)[:3, :3])
+    if max(off, det_off) <= tolerances.ROTATION:
+        return None
+    return (f"pose.matrix: rotation part projected to the nearest rotation (max |R^T R - I| "
+            f"{off:.3g}; |det R - 1| {det_off:.3g}; silent within {tolerances.ROTATION:g})")
+
+
+#: The keys that give a pose's rotation; exactly one of them.
+ROTATION_KEYS = ("quaternion", "wxyz", "xyzw", "matrix")
+
+
 class PoseSpec(Model):
-    """grasp2obj, gripper-frame points to the object frame (x_obj = R x + t): either
-    position and quaternion, or matrix."""
+    """grasp2obj, gripper-frame points to the object frame (x_obj = R x + t): position and
+    one quaternion key, or matrix."""
 
     position: Vector = Field(None, description="t, m")
     quaternion: Quaternion = Field(None, description="R as a unit quaternion (w, x, y, z), "
                                                      "scalar first")
+    wxyz: Quaternion = Field(None, description="R as a unit quaternion (w, x, y, z), as "
+                                               "quaternion")
+    xyzw: QuaternionXYZW = Field(None, description="R as a unit quaternion (x, y, z, w), "
+                                                   "scalar last (ROS, scipy)")
     matrix: Matrix = Field(None, description="4x4 grasp2obj, rows; last row 0 0 0 1")
 
     rules: ClassVar[dict] = {"oneOf": [
-        {"required": ["position", "quaternion"], "not": {"required": ["matrix"]}},
+        *({"required": ["position", k],
+           "not": {"anyOf": [{"required": [o]} for o in ROTATION_KEYS if o != k]}}
+          for k in ROTATION_KEYS[:-1]),
         {"required": ["matrix"],
-         "not": {"anyOf": [{"required": ["position"]}, {"required": ["quaternion"]}]}}]}
+         "not": {"anyOf": [{"required": [o]} for o in ("position", *ROTATION_KEYS[:-1])]}}]}
 
     @classmethod
     def _form(cls, value):
+        given = [k for k in ROTATION_KEYS if k in value]
+        if len(given) != 1:
+            which = ("none" if not given else ("both " if len(given) == 2 else "all of ")
+                     + " and ".join(repr(k) for k in given))
+            raise Invalid(f"give exactly one rotation key of {', '.join(ROTATION_KEYS)}, not "
+                          f"{which}")
         if "matrix" in value:
-            if "position" in value or "quaternion" in value:
+            if "position" in value:
                 raise Invalid("give either {position, quaternion} or {matrix}, not both")
-            return value
-        for k in ("position", "quaternion"):
-            if k not in value:
-                raise Invalid(f"missing required key {k!r} (or give 'matrix')")
+        elif "position" not in value:
+            raise Invalid("missing required key 'position' (or give 'matrix')")
         return value
+
+    @property
+    def rotation(self) -> np.ndarray | None:
+        """The quaternion ``(w, x, y, z)`` of the one quaternion key given, or None."""
+        return next((q for q in (self.quaternion, self.wxyz, self.xyzw) if q is not None), None)
 
 
 #: A pose in the file; its record is the (4, 4) matrix.
@@ -266,10 +306,25 @@ class Candidate(Model):
                           "metres)")
         return value
 
+    _warnings: tuple = PrivateAttr(())
+
+    @model_validator(mode="wrap")
+    @classmethod
+    def _warn(cls, value, handler):
+        candidate = handler(value)
+        if isinstance(value, dict) and (note := projection_warning(value.get("pose"))):
+            candidate._warnings = (note,)
+        return candidate
+
     @property
     def kind(self) -> str:
         """``'contacts'`` or ``'pose'``."""
         return "pose" if self.pose is not None else "contacts"
+
+    @property
+    def warnings(self) -> tuple:
+        """What was amended in this candidate to score it (a projected pose matrix)."""
+        return self._warnings
 
 
 class ObjectSpec(Model):
