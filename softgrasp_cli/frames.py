@@ -36,7 +36,7 @@ def pad_frame(normal, pad_axis=None) -> np.ndarray:
         raise ValueError(f"expected finite pad_axis with shape (3,), got {axis!r}")
     t1 = axis - np.dot(axis, n) * n
     length = float(np.linalg.norm(t1))
-    if length < tolerances.PARALLEL * max(float(np.linalg.norm(axis)), 1e-300):
+    if length < tolerances.PARALLEL * max(float(np.linalg.norm(axis)), tolerances.TINY):
         raise ValueError("pad_axis must not be parallel to the normal")
     t1 /= length
     return np.stack([n, t1, np.cross(n, t1)])

@@ -1,5 +1,9 @@
 """Named tolerances, each with the reason for its value."""
 
+#: Floor of a divisor or a length: keeps an exact zero from dividing (any tiny positive
+#: number works; this one is below every length and force softgrasp meets).
+TINY = 1e-300
+
 #: A face faces the pad when ``m . n < -FACING``: side walls exactly perpendicular to the pad
 #: (axis-aligned boxes) project to zero area and must not be clipped at all.
 FACING = 1e-9

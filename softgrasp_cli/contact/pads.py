@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import checks, tolerances
+from ..tolerances import TINY
 from . import adjacency, polygon
 
 __all__ = [
@@ -636,7 +637,7 @@ def pad_from_link(vertices, faces, normal, t1, *, angle_tol: float = ANGLE_TOL,
     u2 = np.cross(n, u1)
 
     extent = float(np.max(np.abs(v)))
-    noise = FLOAT32_REL * max(extent, 1e-300)
+    noise = FLOAT32_REL * max(extent, TINY)
 
     # Merge exact duplicates so that the adjacency sees shared edges of unindexed meshes.
     v, inverse = np.unique(v, axis=0, return_inverse=True)

@@ -19,6 +19,7 @@ from pydantic import PlainValidator, ValidationInfo, WithJsonSchema
 
 from .. import checks, tolerances
 from ..errors import clip
+from ..tolerances import TINY
 
 #: Every input version this softgrasp reads (candidate and gripper files alike).
 SUPPORTED_VERSION = 1
@@ -351,7 +352,7 @@ def center_fault(center_of_mass, mesh_center, radius: float) -> str | None:
     """Why a given centre of mass cannot be the mesh's object's, or None: it lies more than
     ``CENTER_REACH`` half diagonals of the mesh's bounding box from its centre."""
     # divided first, so that a huge centre does not overflow the squares of the norm
-    off = np.abs(np.asarray(center_of_mass, float) - mesh_center) / max(radius, 1e-300)
+    off = np.abs(np.asarray(center_of_mass, float) - mesh_center) / max(radius, TINY)
     if np.all(off <= CENTER_REACH):
         far = float(np.linalg.norm(off))
         if far <= CENTER_REACH:

@@ -9,7 +9,7 @@ from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, QhullError
 
 from .. import checks, tolerances
-from ..tolerances import ZERO_FORCE
+from ..tolerances import TINY, ZERO_FORCE
 from .hull import fibonacci_sphere, inradius
 from .measure import check_grasp, check_gws, degenerate_reason
 
@@ -31,8 +31,6 @@ MAX_SOFT_SAMPLES = 200
 #: below EPSILON_ZERO is 0: rounding of the hull.
 RANK_TOL = 1e-9
 EPSILON_ZERO = 1e-12
-#: Floor of a divisor (an exact zero must not divide).
-_TINY = 1e-300
 
 
 def _check_t1(t1, normals):
@@ -128,7 +126,7 @@ def linearised_quality(points, normals, t1, e_n, *, mu, f_max, center, edges=8, 
 def _polytope_inradius(F, M, owner, m, l1, f_max, max_lps=MAX_LPS):
     """Inradius about 0 of {sum a_j F_j : sum a_j M_j = 0, a >= 0, budgets <= 1}."""
     k = len(F)
-    scale = max(float(np.abs(M).max()), _TINY)
+    scale = max(float(np.abs(M).max()), TINY)
     if l1:
         A_ub, b_ub = np.ones((1, k)), np.ones(1)
     else:

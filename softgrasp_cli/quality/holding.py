@@ -33,6 +33,7 @@ import qpsolvers
 import scipy.sparse as sp
 
 from .. import checks, frames, tolerances
+from ..tolerances import TINY
 from .measure import check_grasp
 
 __all__ = ["Holding", "holding_forces", "friction_generators", "friction_facets"]
@@ -207,7 +208,7 @@ def holding_forces(direction, weight, points, normals, t1, e_n, *, mu, f_max, ce
         return None
 
     # unknowns over W, moments over the grasp size: every entry O(1)
-    length = max(float(np.max(np.linalg.norm(points - center, axis=1))), float(np.max(e_n)), 1e-300)
+    length = max(float(np.max(np.linalg.norm(points - center, axis=1))), float(np.max(e_n)), TINY)
     t2 = frames.cross_rows(normals, t1)
     arm = points - center
     n_var = 4 * m
@@ -257,7 +258,7 @@ def holding_forces(direction, weight, points, normals, t1, e_n, *, mu, f_max, ce
         x[:, 0] *= budget / x[:, 0].sum()
     radius = np.linalg.norm(x[:, 1:], axis=1)
     allowed = mu * x[:, 0]
-    x[:, 1:] *= np.where(radius > allowed, allowed / np.maximum(radius, 1e-300), 1.0)[:, None]
+    x[:, 1:] *= np.where(radius > allowed, allowed / np.maximum(radius, TINY), 1.0)[:, None]
     residual = float(np.max(np.abs(E @ x.ravel() - rhs)))
     if not residual <= tolerances.HOLD_EQUILIBRIUM:
         raise ArithmeticError(f"holding forces fail equilibrium: residual {residual:.3g} of the weight "

@@ -22,7 +22,7 @@ import numpy as np
 from .. import checks
 from ..errors import OutOfRange
 from ..reasons import Reason
-from ..tolerances import ZERO_FORCE
+from ..tolerances import TINY, ZERO_FORCE
 from . import general, twofinger
 from .general.bound import MAX_BRACKET_ROUNDS
 from .twofinger import radial
@@ -36,8 +36,6 @@ PAIR_TOL = 1e-6
 #: than this (metres, plus this share of the contacts' spread): the worst gravity is then any
 #: direction across the line.
 OFF_LINE = 1e-12
-#: Floor of a length that divides (an exact zero must not).
-_TINY = 1e-300
 #: Largest ``e_n`` accepted, as a multiple of the contacts' spread. A pad's ``e_n`` is about
 #: its radius, and a pad is no wider than the object it lies on; beyond this the torsion
 #: terms swamp the force terms in the solver's rounding (measured on two opposed pads 6 cm
@@ -236,7 +234,7 @@ def check_scale(points, e_n, center) -> None:
     if largest > E_N_SPREAD * spread:
         raise OutOfRange(f"Expected e_n at most {E_N_SPREAD:g} times the contacts' spread "
                          f"({spread:.6g} m), got {largest:.6g} m")
-    offsets = np.abs(center - points) / max(spread, _TINY)
+    offsets = np.abs(center - points) / max(spread, TINY)
     reach = float(np.max(np.linalg.norm(offsets, axis=1))) if np.all(offsets < 1e150) else np.inf
     if reach > REACH_SPREAD:
         raise OutOfRange(f"Expected the centre of mass within {REACH_SPREAD:g} times the "
@@ -255,11 +253,11 @@ def degenerate_reason(points, e_n):
         return Reason.TOO_FEW_FINGERS, "one finger"
     if np.all(e_n == 0.0):
         d = points - points[0]
-        size = max(float(np.max(np.linalg.norm(d, axis=1))), _TINY)
+        size = max(float(np.max(np.linalg.norm(d, axis=1))), TINY)
         k = int(np.argmax(np.linalg.norm(d, axis=1)))
         axis = d[k] / size
         off = np.linalg.norm(np.cross(d, axis), axis=1)
-        if np.all(off <= COLLINEAR_TOL * size) or size <= _TINY:
+        if np.all(off <= COLLINEAR_TOL * size) or size <= TINY:
             return Reason.COLLINEAR_POINT_CONTACTS, "point contacts on one line (all e_n = 0): no resistance to moments about it"
     return None
 
@@ -275,7 +273,7 @@ def _degenerate_gravity(points, normals, center):
         return normals[0].copy()
     d = points - points[0]
     k = int(np.argmax(np.linalg.norm(d, axis=1)))
-    axis = d[k] / max(np.linalg.norm(d[k]), _TINY)
+    axis = d[k] / max(np.linalg.norm(d[k]), TINY)
     if np.linalg.norm(d[k]) == 0:
         axis = np.array([1.0, 0.0, 0.0])
     off = center - points[0]

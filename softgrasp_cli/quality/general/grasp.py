@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: Floor of a divisor or a length: keeps an exact zero from dividing (any tiny positive works).
-TINY = 1e-300
+from ...tolerances import TINY
+
 #: Ridge (relative to the trace) on the normal equations of the first lam: the moment rows
 #: may be rank-deficient (point contacts, contacts on a line).
 LAM0_RIDGE = 1e-12

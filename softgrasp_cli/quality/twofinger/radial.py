@@ -34,6 +34,7 @@ import numpy as np
 from scipy.optimize import nnls
 
 from ...frames import cross_rows, tangent_basis
+from ...tolerances import TINY
 
 #: Newton steps polishing the two-cone roots after the closed form.
 NEWTON_STEPS = 1
@@ -74,7 +75,7 @@ class Pair:
 def make_pair(points, normals, e_n, center, mu, f_max, l1):
     """`Pair` for two contacts, or None where the reduction does not apply."""
     r = points - center
-    length = max(float(np.max(np.linalg.norm(r, axis=1))), float(np.max(e_n)), 1e-300)
+    length = max(float(np.max(np.linalg.norm(r, axis=1))), float(np.max(e_n)), TINY)
     r, e = r / length, e_n / length
     d = r[1] - r[0]
     dd = float(d @ d)
@@ -290,7 +291,7 @@ def _cubic_largest_root(a, b, c):
     D = 0.25 * Q * Q + P**3 / 27.0
     sD = np.sqrt(np.maximum(D, 0.0))
     one = np.cbrt(-0.5 * Q + sD) + np.cbrt(-0.5 * Q - sD)
-    Pn = np.where(D > 0.0, -1.0, np.minimum(P, -1e-300))  # D <= 0 needs P < 0
+    Pn = np.where(D > 0.0, -1.0, np.minimum(P, -TINY))  # D <= 0 needs P < 0
     arg = np.clip(1.5 * Q / Pn * np.sqrt(-3.0 / Pn), -1.0, 1.0)
     three = 2.0 * np.sqrt(-Pn / 3.0) * np.cos(np.arccos(arg) / 3.0)
     return np.where(D > 0.0, one, three) - a / 3.0

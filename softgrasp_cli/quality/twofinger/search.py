@@ -24,6 +24,7 @@ import numpy as np
 from . import tiling
 from ...frames import cross_rows, tangent_basis
 from ...reasons import Reason
+from ...tolerances import TINY
 from .radial import make_pair, radial_values, verify
 
 #: Predicted shrink of a triangle's shortfall per split (a quarter for a smooth surface; a
@@ -306,7 +307,7 @@ def asymmetry(points, normals, center):
         return np.inf, normals[0]
     axis = axis / length
     r = points - center
-    size = max(float(np.linalg.norm(r, axis=1).max()), 1e-300)
+    size = max(float(np.linalg.norm(r, axis=1).max()), TINY)
     off = float(np.linalg.norm(np.cross(r, axis), axis=1).max()) / size
     bend = float(np.arccos(np.clip(-(normals[0] @ normals[1]), -1.0, 1.0)))
     return max(off, bend), axis
