@@ -113,3 +113,15 @@ class WorkerLost(SoftgraspError, RuntimeError):
                          f"{remaining} candidates have no record" + (f"; {note}" if note else ""))
         self.lost = list(lost)
         self.remaining = remaining
+
+
+class ResultsError(SoftgraspError, ValueError):
+    """A results file (what ``softgrasp score`` wrote) that cannot be read back, naming the
+    file and where in it: ``where`` is ``line N`` (JSON Lines, CSV), ``record N`` (JSON) or
+    ``row N`` (Parquet), or None for the whole file."""
+
+    def __init__(self, file, where, message: str):
+        self.file = str(file)
+        self.where = where
+        self.message = message
+        super().__init__(": ".join(p for p in (clip(file), where, message) if p))

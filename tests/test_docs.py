@@ -66,6 +66,42 @@ def test_every_csv_column_is_documented_in_order():
         c.replace("_k", "_2") for c in produced[-len(writers.FINGER_COLUMNS):]]
 
 
+def test_the_label_columns_follow_the_documented_rule():
+    row = next(r for r in table("Record fields") if r[0].startswith("label_PATH"))
+    assert "after the finger columns" in row[0] and names(row[1]) == ["labels"]
+    path, column = re.search(r"`([\w/]+)` in JSON .*? the column (label_\w+)", row[3]).groups()
+    header = writers.csv_header(2, [path, "b"])
+    assert header[:-2] == writers.csv_header(2)  # after every finger column
+    assert header[-2:] == [column, "label_b"]
+
+
+def test_the_parquet_types_are_those_the_writer_declares():
+    from softgrasp_cli.output import parquet
+
+    documented, other = {}, None
+    for columns, kind in table("Parquet"):
+        arrow = names(kind)[0]
+        if columns == "every other column":
+            other = arrow
+        elif columns == "the label columns":
+            documented["label_a"] = arrow
+        else:
+            documented.update(dict.fromkeys(names(columns), arrow))
+    schema = parquet.schema(1, ["a"])
+    assert set(documented) <= set(schema.names)
+    assert {f.name: str(f.type).replace("<item: ", "<").replace("<element: ", "<")
+            for f in schema} == {name: documented.get(name, other) for name in schema.names}
+    assert all(f.nullable for f in schema)
+    assert f"row groups of {parquet.ROW_GROUP:,} records" in " ".join(section("Parquet").split())
+
+
+def test_the_summary_columns_are_documented_in_order():
+    from softgrasp_cli.output.summary import ObjectSummary
+
+    documented = [n for row in table("Summary") for n in names(row[0])]
+    assert documented == list(ObjectSummary("x").as_dict())
+
+
 def test_every_json_field_is_documented():
     finger = FingerRecord(e_n=0.001, contact_area=1e-4, force=None, cop=(0, 0, 0), depth=0.001)
     record = writers.record_to_dict(GraspRecord("a", Status.OK, fingers=(finger,)))

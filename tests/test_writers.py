@@ -45,9 +45,9 @@ def sample_records() -> list:
 
 def test_record_to_dict_plain_types():
     d = sio.record_to_dict(sample_records()[0])
-    assert list(d) == ["id", "status", "q", "q_lower", "q_upper", "mg", "stable", "margin",
+    assert list(d) == ["id", "status", "object", "source", "q", "q_lower", "q_upper", "mg", "stable", "margin",
                        "worst_gravity", "max_weight", "holding_gap", "q_linearised", "epsilon", "fingers",
-                       "reason", "reason_code", "error", "warnings"]
+                       "reason", "reason_code", "error", "labels", "warnings"]
     assert d["reason_code"] is None
     assert sio.record_to_dict(sample_records()[1])["reason_code"] == "no_contact"
     assert d["status"] == "ok" and type(d["status"]) is str
@@ -167,11 +167,11 @@ def test_csv_round_trip_to_file(tmp_path):
     text = path.read_text()
     header = text.splitlines()[0].split(",")
     assert header == sio.csv_header(3)
-    assert header[:19] == ["id", "status", "q", "q_lower", "q_upper", "mg", "stable", "margin",
-                           "worst_gravity_x", "worst_gravity_y", "worst_gravity_z", "max_weight",
-                           "holding_gap", "q_linearised", "epsilon", "reason", "reason_code", "error",
-                           "warnings"]
-    assert header[19:31] == ["e_n_1", "contact_area_1", "force_1", "cop_x_1", "cop_y_1",
+    assert header[:21] == ["id", "status", "object", "source", "q", "q_lower", "q_upper", "mg",
+                           "stable", "margin", "worst_gravity_x", "worst_gravity_y",
+                           "worst_gravity_z", "max_weight", "holding_gap", "q_linearised",
+                           "epsilon", "reason", "reason_code", "error", "warnings"]
+    assert header[21:33] == ["e_n_1", "contact_area_1", "force_1", "cop_x_1", "cop_y_1",
                              "cop_z_1", "depth_1", "hold_f_n_1", "hold_f_t_x_1", "hold_f_t_y_1",
                              "hold_f_t_z_1", "hold_tau_1"]
     assert header[-1] == "hold_tau_3"
@@ -348,3 +348,59 @@ def test_csv_floats_round_trip_property():
         assert back == values
 
     check()
+
+
+# --------------------------------------------------------------------------------------
+# Label columns
+
+
+def labelled_records() -> list:
+    return [
+        GraspRecord("a", Status.OK, q=1.5, fingers=(finger(0),),
+                    labels={"flex/object_in_gripper": 1, "flex/motion": 0.1 + 0.2}),
+        GraspRecord("b", Status.OK, q=2.5, labels={"flex/motion": np.float64(-0.0),
+                                                  "simple/ok": np.bool_(True)}),
+        GraspRecord("c", Status.ERROR, reason_code=Reason.INVALID_INPUT, error="bad"),
+    ]
+
+
+def test_csv_label_columns_come_after_the_fingers_and_read_back():
+    names = ("flex/object_in_gripper", "flex/motion", "simple/ok")
+    buf = io.StringIO()
+    with sio.open_writer("-", "csv", n_fingers=1, labels=names, stdout=buf) as w:
+        w.write_all(labelled_records())
+    header, *rows = list(csv.reader(io.StringIO(buf.getvalue())))
+    assert header[-4:] == ["hold_tau_1", "label_flex_object_in_gripper", "label_flex_motion",
+                           "label_simple_ok"]
+    cells = [dict(zip(header, row)) for row in rows]
+    assert [c["label_flex_object_in_gripper"] for c in cells] == ["1", "", ""]
+    assert [c["label_flex_motion"] for c in cells] == [repr(0.1 + 0.2), "-0.0", ""]
+    assert [c["label_simple_ok"] for c in cells] == ["", "true", ""]
+    assert float(cells[0]["label_flex_motion"]) == 0.1 + 0.2
+
+
+def test_json_keeps_labels_a_mapping(tmp_path):
+    path = tmp_path / "out.jsonl"
+    with sio.open_writer(path) as w:
+        w.write_all(labelled_records())
+    got = [json.loads(line)["labels"] for line in path.read_text().splitlines()]
+    assert got == [{"flex/object_in_gripper": 1, "flex/motion": 0.1 + 0.2},
+                   {"flex/motion": -0.0, "simple/ok": True}, None]
+
+
+def test_csv_labels_without_a_finger_count_are_taken_from_the_records():
+    buf = io.StringIO()
+    with sio.open_writer("-", "csv", labels=("simple/ok",), stdout=buf) as w:
+        w.write_all(labelled_records())
+    header = buf.getvalue().splitlines()[0].split(",")
+    assert header[-3:] == ["label_simple_ok", "label_flex_object_in_gripper", "label_flex_motion"]
+
+
+def test_a_label_with_no_column_and_two_labels_on_one_column_are_refused():
+    with pytest.raises(ValueError, match=r"has labels \['flex/object_in_gripper', 'flex/motion'\]"):
+        with sio.open_writer("-", "csv", n_fingers=1, labels=(), stdout=io.StringIO()) as w:
+            w.write(labelled_records()[0])
+    with pytest.raises(sio.OutputError, match="'a/b' and 'a_b' would both be column 'label_a_b'"):
+        sio.open_writer("-", "csv", n_fingers=0, labels=("a/b", "a_b"), stdout=io.StringIO())
+    with sio.open_writer("-", "jsonl", labels=("a/b", "a_b"), stdout=io.StringIO()):
+        pass  # JSON keeps labels by name: no clash

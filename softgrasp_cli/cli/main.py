@@ -21,6 +21,7 @@ from ..errors import SoftgraspError, WorkerLost
 from ..output import writers
 from .options import ConditionMet
 from .score import score
+from .summary import summary
 from .validate import schema, validate
 
 
@@ -158,3 +159,4 @@ def cli(verbose: int, quiet: int) -> None:
 cli.add_command(score)
 cli.add_command(validate)
 cli.add_command(schema)
+cli.add_command(summary)

@@ -50,11 +50,16 @@ class GraspRecord:
     of contact force) are the comparison measures, when asked for. ``holding_gap`` is the
     relative gap of the holding forces' polyhedral friction sets to the exact ellipsoids
     (set where the fingers carry holding forces). ``reason_code`` is the stable code of
-    ``reason`` or ``error`` (every ``q = 0`` and every error has one).
+    ``reason`` or ``error`` (every ``q = 0`` and every error has one). ``object`` is the
+    object's name and ``source`` the candidate file as given, so that records of several
+    files stay told apart; ``labels`` maps a grasp data set's per-grasp labels (their path
+    below ``grasps/qualities/`` of an ACRONYM file) to their values.
     """
 
     id: str
     status: Status
+    object: str | None = None
+    source: str | None = None
     q: float | None = None
     q_lower: float | None = None
     q_upper: float | None = None
@@ -70,4 +75,5 @@ class GraspRecord:
     reason: str | None = None
     reason_code: Reason | None = None
     error: str | None = None
+    labels: dict | None = None
     warnings: tuple[str, ...] = field(default_factory=tuple)

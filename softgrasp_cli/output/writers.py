@@ -1,15 +1,17 @@
-"""Output records (``records.GraspRecord``) -> CSV, JSON or JSON Lines text.
+"""Output records (``records.GraspRecord``) -> CSV, JSON, JSON Lines or Parquet.
 
 Data form: one ``GraspRecord`` per candidate in, one row / object / line per record out,
 in the order written. JSON values are plain (numpy scalars and arrays, enums and tuples
 become numbers, strings and lists; a non-finite float becomes null, JSON having no NaN).
-CSV floats are written with ``repr`` so they read back exactly; an empty cell is None.
-The columns and fields are documented in docs/output.md.
+CSV and Parquet hold the same flat columns (``csv_header``, ``column_types``,
+``flat_values``): CSV floats are written with ``repr`` so they read back exactly, an empty
+cell is None; Parquet keeps each column's type (``output.parquet``). The columns and fields
+are documented in docs/output.md.
 
 Where records go (``output_target``): ``-`` is standard output; a named pipe or a character
 device (``/dev/null``, a terminal, ``/dev/stdout``) is streamed into, never replaced; a
 regular file, or a new one, is written in place of its real path (symlinks followed, so a
-link stays a link). Whole files (CSV, JSON) are written there atomically: into a temporary
+link stays a link). Whole files (CSV, JSON, Parquet) are written there atomically: into a temporary
 file in the same folder, fsync'ed, then renamed over the target, so an interrupted run
 leaves the old file or none, never half of one. JSON Lines is written and flushed record by
 record (so that ``--resume`` can continue it). An output that cannot be written raises
@@ -31,6 +33,7 @@ import signal
 import stat
 import sys
 import threading
+import typing
 from dataclasses import dataclass, fields, is_dataclass
 from pathlib import Path
 
@@ -39,24 +42,52 @@ import numpy as np
 from ..errors import OutputError
 from .records import FingerRecord, GraspRecord
 
-__all__ = ["FORMATS", "CSV_COLUMNS", "FINGER_COLUMNS", "to_jsonable", "record_to_dict",
-           "csv_header", "csv_row", "format_from_path", "Target", "output_target",
-           "open_writer", "RecordWriter", "OutputLock", "lock_output", "lock_path",
-           "read_jsonl_ids", "read_jsonl_id_list", "read_jsonl_records",
-           "settings_path", "write_settings", "read_settings"]
+__all__ = ["FORMATS", "SUFFIXES", "CSV_COLUMNS", "FINGER_COLUMNS", "to_jsonable", "record_to_dict",
+           "label_column", "label_columns", "text_cell", "csv_cell", "csv_header", "column_types",
+           "flat_values", "csv_row", "format_from_path", "Target", "output_target", "open_writer",
+           "RecordWriter", "OutputLock", "lock_output", "lock_path", "read_jsonl_ids",
+           "read_jsonl_id_list", "read_jsonl_records", "settings_path", "write_settings",
+           "read_settings"]
 
 #: Output formats and the file suffixes that select them.
-FORMATS = {"csv": (".csv",), "json": (".json",), "jsonl": (".jsonl", ".ndjson")}
+FORMATS = {"csv": (".csv",), "json": (".json",), "jsonl": (".jsonl", ".ndjson"),
+           "parquet": (".parquet",)}
 
-def _columns(record_type, skip=()) -> tuple:
-    """CSV column names of a record type's fields, in order: a 3-vector field (``VECTOR``
-    metadata) gives ``<name>_x``, ``_y``, ``_z``."""
-    names = []
+#: The formats of flat rows, the columns of ``csv_header`` (the others nest fingers and labels).
+FLAT_FORMATS = ("csv", "parquet")
+
+#: Every suffix that selects a format, in the order of ``FORMATS``.
+SUFFIXES = tuple(suffix for suffixes in FORMATS.values() for suffix in suffixes)
+
+
+def _kind(hint) -> type:
+    """The plain type of one column of a field's type hint: ``str`` (for text and str
+    enums), ``float``, ``int``, ``bool``, or ``list`` (a tuple of texts, ``warnings``)."""
+    args = [a for a in typing.get_args(hint) if a is not type(None)]
+    if typing.get_origin(hint) is tuple:
+        return float if args[-1] is not Ellipsis else list
+    if args:  # ``X | None``
+        return _kind(args[0])
+    for kind in (bool, int, float, str):  # bool first: a bool is an int
+        if isinstance(hint, type) and issubclass(hint, kind):
+            return kind
+    raise TypeError(f"no flat column type for {hint!r}")
+
+
+def _typed_columns(record_type, skip=()) -> tuple:
+    """``(name, kind)`` of the flat columns of a record type's fields, in order: a 3-vector
+    field (``VECTOR`` metadata) gives ``<name>_x``, ``_y``, ``_z``; kinds as ``_kind``."""
+    hints = typing.get_type_hints(record_type)
+    columns = []
     for f in fields(record_type):
         if f.name in skip:
             continue
-        names.extend(f"{f.name}_{a}" for a in "xyz") if f.metadata.get("vector") else names.append(f.name)
-    return tuple(names)
+        kind = _kind(hints[f.name])
+        if f.metadata.get("vector"):
+            columns.extend((f"{f.name}_{a}", kind) for a in "xyz")
+        else:
+            columns.append((f.name, kind))
+    return tuple(columns)
 
 
 def _values(record, skip=()) -> list:
@@ -73,11 +104,24 @@ def _values(record, skip=()) -> list:
     return values
 
 
+#: Fields of ``GraspRecord`` that are not fixed columns: fingers and labels are spread
+#: over columns of their own, after the fixed ones.
+_SPREAD = ("fingers", "labels")
+
+_GRASP_COLUMNS = _typed_columns(GraspRecord, skip=_SPREAD)
+_FINGER_COLUMNS = _typed_columns(FingerRecord)
+
 #: Fixed CSV columns, before the per-finger ones: the fields of ``GraspRecord``.
-CSV_COLUMNS = _columns(GraspRecord, skip=("fingers",))
+CSV_COLUMNS = tuple(name for name, _ in _GRASP_COLUMNS)
 
 #: Per-finger CSV columns; finger ``k`` (1-based) adds ``<name>_k`` for each.
-FINGER_COLUMNS = _columns(FingerRecord)
+FINGER_COLUMNS = tuple(name for name, _ in _FINGER_COLUMNS)
+
+#: Label columns, after the finger ones: ``LABEL_PREFIX`` and the label's path.
+LABEL_PREFIX = "label_"
+
+#: The type of every label column: a data set's labels are numbers, or booleans as 0/1.
+LABEL_KIND = float
 
 #: How the ``warnings`` tuple is joined in one CSV cell.
 WARNINGS_SEPARATOR = "; "
@@ -194,10 +238,69 @@ def record_to_dict(rec: GraspRecord) -> dict:
 # CSV rows
 
 
-def csv_header(n_fingers: int) -> list:
-    """Column names: ``CSV_COLUMNS``, then ``FINGER_COLUMNS`` for fingers 1..n_fingers."""
+def label_column(name: str) -> str:
+    """The column of a label: ``label_`` and its path with ``/`` written ``_``
+    (``flex/object_in_gripper`` -> ``label_flex_object_in_gripper``)."""
+    return LABEL_PREFIX + str(name).replace("/", "_")
+
+
+def label_columns(labels) -> list:
+    """The columns of ``labels``, in order.
+
+    Raises
+    ------
+    OutputError
+        When two labels would share a column (``a/b`` and ``a_b``).
+    """
+    columns = {}
+    for name in labels:
+        column = label_column(name)
+        if column in columns:
+            raise OutputError(f"labels {columns[column]!r} and {name!r} would both be column "
+                              f"{column!r}; write JSON Lines, which keeps labels by name")
+        columns[column] = name
+    return list(columns)
+
+
+def csv_header(n_fingers: int, labels=()) -> list:
+    """Column names: ``CSV_COLUMNS``, then ``FINGER_COLUMNS`` for fingers 1..n_fingers,
+    then one column per label name (``label_column``)."""
     return list(CSV_COLUMNS) + [f"{name}_{k}" for k in range(1, n_fingers + 1)
-                                for name in FINGER_COLUMNS]
+                                for name in FINGER_COLUMNS] + label_columns(labels)
+
+
+def column_types(n_fingers: int, labels=()) -> list:
+    """The plain type of each column of ``csv_header(n_fingers, labels)``: ``str``,
+    ``float``, ``int``, ``bool``, or ``list`` (of texts: ``warnings``)."""
+    return ([kind for _, kind in _GRASP_COLUMNS]
+            + [kind for _ in range(n_fingers) for _, kind in _FINGER_COLUMNS]
+            + [LABEL_KIND] * len(labels))
+
+
+def flat_values(rec: GraspRecord, n_fingers: int, labels=()) -> list:
+    """One record's values in the columns of ``csv_header(n_fingers, labels)``, plain
+    (``to_jsonable``): None where empty, ``warnings`` a list of texts, a label as the data
+    set gave it.
+
+    Raises
+    ------
+    ValueError
+        When the record has more than ``n_fingers`` fingers, or a label not in ``labels``.
+    """
+    if len(rec.fingers) > n_fingers:
+        raise ValueError(f"record {rec.id!r} has {len(rec.fingers)} fingers, more than the "
+                         f"{n_fingers} finger columns of this output")
+    own = rec.labels or {}
+    extra = [name for name in own if name not in labels]
+    if extra:
+        raise ValueError(f"record {rec.id!r} has labels {extra} that this output has no "
+                         f"columns for")
+    values = [to_jsonable(v) for v in _values(rec, skip=_SPREAD)]
+    for k in range(n_fingers):
+        values.extend(to_jsonable(_values(rec.fingers[k])) if k < len(rec.fingers)
+                      else [None] * len(FINGER_COLUMNS))
+    values.extend(to_jsonable(own.get(name)) for name in labels)
+    return values
 
 
 #: First characters that make a spreadsheet read a cell as a formula (OWASP, "CSV
@@ -208,7 +311,7 @@ FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r")
 FORMULA_ESCAPE = "'"
 
 
-def _text_cell(text: str) -> str:
+def text_cell(text: str) -> str:
     """A text cell that no spreadsheet runs as a formula: one starting with a character of
     ``FORMULA_STARTS`` gets ``FORMULA_ESCAPE`` in front, unless the whole text is a number
     (``-1.5``, which a spreadsheet reads as the number it is)."""
@@ -221,8 +324,10 @@ def _text_cell(text: str) -> str:
     return text
 
 
-def _cell(value) -> str:
-    value = to_jsonable(value)
+def csv_cell(value) -> str:
+    """One plain value of ``flat_values`` as CSV text: a list of texts joined."""
+    if isinstance(value, list):
+        return text_cell(WARNINGS_SEPARATOR.join(value))
     if value is None:
         return ""
     if isinstance(value, bool):
@@ -231,7 +336,7 @@ def _cell(value) -> str:
         return repr(value)  # numbers are never escaped: -1.79 stays a number
     if isinstance(value, int):
         return str(value)
-    return _text_cell(str(value))
+    return text_cell(str(value))
 
 
 class _CsvRows:
@@ -248,28 +353,15 @@ class _CsvRows:
         (self._quoted if quoted else self._minimal).writerow(cells)
 
 
-def _finger_cells(finger: FingerRecord | None) -> list:
-    if finger is None:
-        return [""] * len(FINGER_COLUMNS)
-    return [_cell(v) for v in _values(finger)]
-
-
-def csv_row(rec: GraspRecord, n_fingers: int) -> list:
-    """One record as CSV cells matching ``csv_header(n_fingers)``.
+def csv_row(rec: GraspRecord, n_fingers: int, labels=()) -> list:
+    """One record as CSV cells matching ``csv_header(n_fingers, labels)``.
 
     Raises
     ------
     ValueError
-        When the record has more than ``n_fingers`` fingers.
+        As ``flat_values``.
     """
-    if len(rec.fingers) > n_fingers:
-        raise ValueError(f"record {rec.id!r} has {len(rec.fingers)} fingers, more than the "
-                         f"{n_fingers} finger columns of this CSV")
-    cells = [_cell(v) for v in _values(rec, skip=("fingers",))]
-    cells[CSV_COLUMNS.index("warnings")] = _text_cell(WARNINGS_SEPARATOR.join(rec.warnings))
-    for k in range(n_fingers):
-        cells.extend(_finger_cells(rec.fingers[k] if k < len(rec.fingers) else None))
-    return cells
+    return [csv_cell(v) for v in flat_values(rec, n_fingers, labels)]
 
 
 # --------------------------------------------------------------------------------------
@@ -299,7 +391,7 @@ def format_from_path(path_or_dash, fmt: str | None = None) -> str:
     if not suffix and _is_stream(path_or_dash):  # a pipe or a device is read as stdout is
         return "csv"
     raise ValueError(f"cannot tell the output format from {str(path_or_dash)!r}; name the "
-                     f"file .csv, .json, .jsonl or .ndjson, or give --format "
+                     f"file {', '.join(SUFFIXES[:-1])} or {SUFFIXES[-1]}, or give --format "
                      f"{'|'.join(FORMATS)}")
 
 
@@ -440,12 +532,12 @@ def discard_temporaries() -> None:
 
 
 class _AtomicFile:
-    """A text file written under a temporary name in the target's folder and renamed over
-    the target on ``commit``; ``discard`` removes it. A signal (Ctrl-C, SIGTERM) during
-    either step is acted on once the step is done, and the file is listed in ``_LIVE`` from
-    its creation to its end, so it never outlives the run."""
+    """A text (or ``binary``) file written under a temporary name in the target's folder and
+    renamed over the target on ``commit``; ``discard`` removes it. A signal (Ctrl-C,
+    SIGTERM) during either step is acted on once the step is done, and the file is listed in
+    ``_LIVE`` from its creation to its end, so it never outlives the run."""
 
-    def __init__(self, target: Path, name: str):
+    def __init__(self, target: Path, name: str, binary: bool = False):
         self.target = target
         self.name = name
         folder = target.parent
@@ -462,7 +554,8 @@ class _AtomicFile:
                                       f"{exc.strerror}") from exc
             self.tmp = tmp
             _LIVE[tmp] = self
-            self.file = os.fdopen(fd, "w", encoding="utf-8", newline="")
+            self.file = (os.fdopen(fd, "wb") if binary
+                         else os.fdopen(fd, "w", encoding="utf-8", newline=""))
 
     def commit(self) -> None:
         try:
@@ -533,29 +626,48 @@ class RecordWriter:
     """
 
     def __init__(self, fmt: str, stream, *, atomic: _AtomicFile | None = None,
-                 own_stream: bool = False, n_fingers: int | None = None,
+                 own_stream: bool = False, n_fingers: int | None = None, labels=(),
                  flush_each: bool = False, name: str = STDOUT):
         self.format = fmt
         self.name = name
-        self._stream = stream
+        self._stream = stream  # binary for Parquet, text for the others
         self._atomic = atomic
         self._own = own_stream
         self._n_fingers = n_fingers
+        self._labels = tuple(labels)
         self._flush_each = flush_each
         self._buffer: list | None = None
         self._csv = None
+        self._parquet = None
         self._count = 0
         self._closed = False
-        if fmt == "csv":
-            self._csv = _CsvRows(stream)
+        if fmt in FLAT_FORMATS:
             if n_fingers is None:
                 self._buffer = []  # finger count unknown: rows wait for close()
             else:
-                with self._writing():
-                    self._csv.writerow(csv_header(n_fingers))
+                self._open_rows(n_fingers, self._labels)
         elif fmt == "json":
             with self._writing():
                 stream.write("[")
+
+    def _open_rows(self, n_fingers: int, labels: tuple) -> None:
+        """Start the flat rows of CSV or Parquet: the columns are fixed from here on."""
+        self._n_fingers, self._labels = n_fingers, labels
+        with self._writing():
+            if self.format == "csv":
+                self._csv = _CsvRows(self._stream)
+                self._csv.writerow(csv_header(n_fingers, labels))
+            else:
+                from . import parquet  # pyarrow is loaded only for a Parquet output
+
+                self._parquet = parquet.ParquetRows(self._stream, n_fingers, labels,
+                                                    flush=self._flush_each)
+
+    def _write_row(self, record: GraspRecord) -> None:
+        if self.format == "csv":
+            self._csv.writerow(csv_row(record, self._n_fingers, self._labels))
+        else:
+            self._parquet.append(flat_values(record, self._n_fingers, self._labels))
 
     @contextlib.contextmanager
     def _writing(self):
@@ -577,11 +689,10 @@ class RecordWriter:
         if self._closed:
             raise ValueError("write to a closed RecordWriter")
         with self._writing():
-            if self.format == "csv":
-                if self._buffer is not None:
-                    self._buffer.append(record)
-                else:
-                    self._csv.writerow(csv_row(record, self._n_fingers))
+            if self._buffer is not None:
+                self._buffer.append(record)
+            elif self.format in FLAT_FORMATS:
+                self._write_row(record)
             else:
                 text = json.dumps(record_to_dict(record), allow_nan=False)
                 if self.format == "json":
@@ -589,7 +700,7 @@ class RecordWriter:
                 else:
                     self._stream.write(text + "\n")
             self._count += 1
-            if self._flush_each:
+            if self._flush_each and self._parquet is None:  # Parquet flushes by row group
                 self._stream.flush()
 
     def write_all(self, records) -> int:
@@ -601,19 +712,24 @@ class RecordWriter:
         return n
 
     def close(self) -> None:
-        """Finish the output (CSV header and rows, JSON's closing bracket) and commit it."""
+        """Finish the output (CSV header and rows, JSON's closing bracket, Parquet's last row
+        group and footer) and commit it."""
         if self._closed:
             return
         try:
             with self._writing():
                 if self._buffer is not None:
                     n = max((len(r.fingers) for r in self._buffer), default=0)
-                    self._csv.writerow(csv_header(n))
+                    seen = dict.fromkeys(name for r in self._buffer for name in r.labels or ())
+                    extra = tuple(name for name in seen if name not in self._labels)
+                    self._open_rows(n, self._labels + extra)
                     for rec in self._buffer:
-                        self._csv.writerow(csv_row(rec, n))
+                        self._write_row(rec)
                     self._buffer = None
                 if self.format == "json":
                     self._stream.write("\n]\n" if self._count else "]\n")
+                elif self._parquet is not None:
+                    self._parquet.close()
         except BaseException:
             self.abort()  # no temporary file left behind
             raise
@@ -632,6 +748,8 @@ class RecordWriter:
         if self._closed:
             return
         self._closed = True
+        if self._parquet is not None:
+            self._parquet.abort()  # no footer: a stream's reader sees no complete file
         if self._atomic is not None:
             self._atomic.discard()
             return
@@ -654,23 +772,29 @@ class RecordWriter:
 
 
 def open_writer(path_or_dash, fmt: str | None = None, *, n_fingers: int | None = None,
-                append: bool = False, stdout=None) -> RecordWriter:
+                labels=(), append: bool = False, stdout=None) -> RecordWriter:
     """Open a record writer.
 
     Parameters
     ----------
     path_or_dash : str or Path
         Output file, or ``-`` for standard output.
-    fmt : {'csv', 'json', 'jsonl'}, optional
-        Default from the suffix (``.csv``, ``.json``, ``.jsonl``/``.ndjson``); CSV for ``-``.
+    fmt : {'csv', 'json', 'jsonl', 'parquet'}, optional
+        Default from the suffix (``.csv``, ``.json``, ``.jsonl``/``.ndjson``, ``.parquet``);
+        CSV for ``-``.
     n_fingers : int, optional
-        CSV only: the number of finger column groups. Given, rows are written as they come;
-        omitted, they are held until ``close`` and the largest finger count is used.
+        CSV and Parquet: the number of finger column groups. Given, rows are written as they
+        come; omitted, they are held until ``close`` and the largest finger count is used.
+    labels : sequence of str
+        CSV and Parquet: the label names of the run, one column each after the finger
+        columns (``label_column``); with ``n_fingers`` omitted, labels first seen in the
+        records are added after them. JSON and JSON Lines keep each record's ``labels``.
     append : bool
         JSON Lines to a file only: continue an existing file (``--resume``); a last line cut
         short is dropped first.
-    stdout : text stream, optional
-        Used for ``-``; default ``sys.stdout``.
+    stdout : stream, optional
+        Used for ``-``; default ``sys.stdout``. Parquet goes to its ``buffer`` when it has
+        one (else it must be binary), never to a terminal.
 
     Returns
     -------
@@ -682,24 +806,31 @@ def open_writer(path_or_dash, fmt: str | None = None, *, n_fingers: int | None =
     ValueError
         Unknown format, or ``append`` with a format other than JSON Lines.
     OutputError
-        The output cannot be written (see ``output_target``), or ``append`` to a stream.
+        The output cannot be written (see ``output_target``), ``append`` to a stream,
+        Parquet to a terminal, or two labels with one column.
     """
     fmt = format_from_path(path_or_dash, fmt)
     if n_fingers is not None and n_fingers < 0:
         raise ValueError(f"n_fingers must be >= 0, got {n_fingers}")
     if append and fmt != "jsonl":
         raise ValueError(f"only JSON Lines output can be appended to, not {fmt}")
+    binary = fmt == "parquet"
+    if fmt in FLAT_FORMATS:
+        label_columns(labels)  # two labels on one column: refused before any byte
     target = output_target(path_or_dash)
     if append and target.kind != "file":
         raise OutputError(f"{target.name}: only a regular file can be continued")
     if target.kind == "stdout":
         stream = sys.stdout if stdout is None else stdout
-        return RecordWriter(fmt, stream, n_fingers=n_fingers, flush_each=fmt == "jsonl")
+        if binary:
+            stream = _binary(stream, target.name)
+        return RecordWriter(fmt, stream, n_fingers=n_fingers, labels=labels,
+                            flush_each=fmt == "jsonl")
     if target.kind == "file" and fmt != "jsonl":
-        atomic = _AtomicFile(target.real, target.name)
+        atomic = _AtomicFile(target.real, target.name, binary=binary)
         try:
             return RecordWriter(fmt, atomic.file, atomic=atomic, n_fingers=n_fingers,
-                                name=target.name)
+                                labels=labels, name=target.name)
         except BaseException:
             atomic.discard()
             raise
@@ -710,12 +841,37 @@ def open_writer(path_or_dash, fmt: str | None = None, *, n_fingers: int | None =
     try:
         if append and target.exists:
             _truncate_partial_line(where)
-        stream = open(where, mode, encoding="utf-8", newline="")
+        stream = (open(where, mode + "b") if binary
+                  else open(where, mode, encoding="utf-8", newline=""))
     except OSError as exc:
         raise OutputError(f"{target.name}: cannot write: {exc.strerror}") from exc
-    return RecordWriter(fmt, stream, own_stream=True, n_fingers=n_fingers,
-                        flush_each=fmt == "jsonl" or target.kind == "stream",
-                        name=target.name)
+    try:
+        if binary:
+            _binary(stream, target.name)
+        return RecordWriter(fmt, stream, own_stream=True, n_fingers=n_fingers, labels=labels,
+                            flush_each=fmt == "jsonl" or target.kind == "stream",
+                            name=target.name)
+    except BaseException:
+        stream.close()
+        raise
+
+
+def _binary(stream, name: str):
+    """The binary stream under ``stream`` (its ``buffer``, or itself), never a terminal,
+    which would show Parquet's bytes as garbage."""
+    try:
+        terminal = stream.isatty()
+    except (AttributeError, ValueError, OSError):
+        terminal = False
+    if terminal:
+        where = "standard output" if name == STDOUT else name
+        raise OutputError(f"refusing to write Parquet, a binary format, to a terminal "
+                          f"({where}): give -o FILE.parquet, or redirect it")
+    buffer = getattr(stream, "buffer", None)
+    if buffer is None:
+        return stream
+    stream.flush()  # text written before comes first
+    return buffer
 
 
 # --------------------------------------------------------------------------------------
