@@ -27,6 +27,9 @@ from softgrasp_cli.quality import grasp_quality
 
 RESULTS = Path(__file__).resolve().parent / "results"
 PAD = pads.rectangle(0.02, 0.03)
+#: Real meshes of about 4k and 16k faces, for whole-gripper pose candidates.
+FRANKA_MESHES = [meshes.ROOT / "meshes" / "objects" / name
+                 for name in ("collada_duck.ply", "ycb_006_mustard_bottle.ply")]
 H_MAX, MU, F_MAX = 0.001, 0.8, 15.0
 
 
@@ -101,6 +104,47 @@ def throughput(path: Path, grasps, workers: int, repeats: int) -> float:
     return len(grasps) / seconds
 
 
+def franka_grasps(path: Path, n: int, seed: int = 5) -> list:
+    """Pose candidates of the franka-panda hand approaching the object's centre from random
+    directions, rolled at random about the approach, pads up to 20 mm short of the centre."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(seed)
+    centre = load_mesh(path).center
+    out = []
+    for k in range(n):
+        rot = Rotation.random(random_state=rng).as_matrix()
+        pads_at = centre - rot[:, 2] * rng.uniform(0.0, 0.02)
+        pose = np.eye(4)
+        pose[:3, :3], pose[:3, 3] = rot, pads_at - rot[:, 2] * 0.10365
+        out.append({"id": f"g{k}", "pose": {"matrix": pose.tolist()}, "width": 0.08})
+    return out
+
+
+def franka_throughput(path: Path, n: int, repeats: int) -> dict:
+    """Pose candidates per second with the bundled franka-panda (one worker, the scene and
+    its gripper prepared beforehand), and how the candidates ended."""
+    from collections import Counter
+
+    from softgrasp_cli.input import job_from_mapping
+    from softgrasp_cli.pipeline import prepare_scenes, score_jobs
+
+    mapping = {"version": 1, "object": {"mesh": str(path), "units": "m", "mass": 0.3},
+               "gripper": "franka-panda", "candidates": franka_grasps(path, n)}
+    job = job_from_mapping(mapping, source="bench", base_dir=path.parent)
+    scenes = prepare_scenes([job])
+    seconds = median_time(lambda: list(score_jobs([job], scenes=scenes)), repeats)
+    records = list(score_jobs([job], scenes=scenes))
+    ended = Counter(r.status.value for r in records)
+    # the holding grasps alone: both pads pressed and Q solved, no early stop at a collision
+    held = {r.id for r in records if r.status.value == "ok"}
+    mapping["candidates"] = [c for c in mapping["candidates"] if c["id"] in held]
+    job = job_from_mapping(mapping, source="bench", base_dir=path.parent)
+    ok_seconds = median_time(lambda: list(score_jobs([job], scenes=scenes)), repeats)
+    return {"faces": len(scenes[0].mesh.faces), "candidates": n, "per_s": n / seconds,
+            "statuses": dict(sorted(ended.items())), "ok_per_s": len(held) / ok_seconds}
+
+
 def same_patch_faces(mesh, grasps, h_max: float, repeats: int) -> dict:
     """Per-candidate patch time with the press depth scaled so that every sphere's patch
     holds about the same number of faces (the contact cap's area is about 2 pi R h)."""
@@ -142,6 +186,9 @@ def main(argv=None) -> dict:
     tp1 = throughput(scan[1], many, 1, max(2, repeats // 2))
     tp2 = throughput(scan[1], many, 2, max(2, repeats // 2))
 
+    franka = {path.stem: franka_throughput(path, 10 * args.candidates, max(3, repeats))
+              for path in FRANKA_MESHES}
+
     q_figures = bench_quality.run(repeats=10 if args.quick else 50)
     result = {
         "machine": {"cpu_count": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
@@ -151,6 +198,7 @@ def main(argv=None) -> dict:
         "meshes": rows,
         "throughput_scan_130k": {"workers_1_per_s": tp1, "workers_2_per_s": tp2, "speedup": tp2 / tp1,
                                  "candidates": len(many), "includes_mesh_preparation": False},
+        "throughput_franka_panda": franka,
         "quality": q_figures,
     }
     RESULTS.mkdir(exist_ok=True)
@@ -186,6 +234,10 @@ def _print(result: dict) -> None:
     t = result["throughput_scan_130k"]
     print(f"throughput on scan-130k (whole pipeline; mesh prepared beforehand, pool start-up included): "
           f"1 worker {t['workers_1_per_s']:.1f}/s, 2 workers {t['workers_2_per_s']:.1f}/s, x{t['speedup']:.2f}")
+    for name, f in result.get("throughput_franka_panda", {}).items():
+        print(f"franka-panda pose candidates on {name} ({f['faces']} faces, 1 worker): {f['per_s']:.1f}/s "
+              f"({', '.join(f'{k} {v}' for k, v in f['statuses'].items())}); the ok ones alone "
+              f"{f['ok_per_s']:.1f}/s")
 
 
 if __name__ == "__main__":

@@ -280,7 +280,8 @@ def test_gripper_by_path_equals_the_bundled_one(meshes, tmp_path):
     cands = [{"id": "top", "pose": {"position": [0.0, 0.0, 0.025], "quaternion": TOP}, "width": 0.08}]
     by_name = write_yaml(tmp_path / "named.yaml", job(meshes["box"], cands))
     by_path = write_yaml(tmp_path / "path.yaml", job(meshes["box"], cands, gripper="my-jaw.yaml"))
-    assert score_json(by_name) == score_json(by_path)
+    assert [dict(r, source=None) for r in score_json(by_name)] == \
+        [dict(r, source=None) for r in score_json(by_path)]  # but the file each came from
 
 
 GRIPPER_ERRORS = {

@@ -48,6 +48,17 @@ POSES = {
          "pose": {"position": [-0.017, 0.012, 0.24], "quaternion": [0.0, 1.0, 0.0, 0.0]},
          "width": 0.06},
     ],
+    # the parallel jaw's back and front grasps, the hand 0.10365 m further back (its pads
+    # are that far ahead of its origin)
+    "franka-panda": [
+        {"id": "back-mid",
+         "pose": {"position": [0.10865, 0.0118, 0.10], "quaternion": [0.5, -0.5, -0.5, 0.5]},
+         "width": 0.08},
+        {"id": "front-mid-matrix",
+         "pose": {"matrix": [[0.0, 0.0, 1.0, -0.14765], [1.0, 0.0, 0.0, 0.0118],
+                             [0.0, 1.0, 0.0, 0.10], [0.0, 0.0, 0.0, 1.0]]},
+         "width": 0.08},
+    ],
 }
 
 

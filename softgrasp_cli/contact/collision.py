@@ -75,6 +75,15 @@ class MeshBVH:
         distance = fcl.distance(self._object, box, fcl.DistanceRequest(enable_nearest_points=False), result)
         return max(float(distance), 0.0)
 
+    def distance_to(self, other: "MeshBVH", other2self) -> float:
+        """Euclidean distance (m) between the surfaces of this mesh and another placed by a
+        (4, 4) transform into this mesh's frame; 0 when they meet."""
+        other2self = np.asarray(other2self, dtype=np.float64)
+        placed = fcl.CollisionObject(other._model, fcl.Transform(other2self[:3, :3], other2self[:3, 3]))
+        result = fcl.DistanceResult()
+        distance = fcl.distance(self._object, placed, fcl.DistanceRequest(enable_nearest_points=False), result)
+        return max(float(distance), 0.0)
+
     def contains(self, point) -> bool:
         """Whether a point lies inside a closed mesh, by the parity of ray crossings."""
         return bool(len(self.ray_faces(point)) % 2)

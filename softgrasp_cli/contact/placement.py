@@ -174,3 +174,56 @@ def _box(origin, frame, pad, z0, z1):
     centre = origin + frame[1] * mid[0] + frame[2] * mid[1] + frame[0] * (z0 + z1) / 2.0
     half = np.array([(hi[0] - lo[0]) / 2.0, (hi[1] - lo[1]) / 2.0, (z1 - z0) / 2.0]) + QUERY_SLACK
     return centre, frame[[1, 2, 0]].T, half
+
+
+#: A pad closing along a path touches when its sheet is this close to the surface (m).
+PATH_TOUCH = 1e-12
+
+#: Most advancement steps along a path: a pad grazing the surface advances by ever smaller
+#: steps; past this many it is taken as touching where it is.
+PATH_STEPS = 100_000
+
+
+def touch_along_path(mesh: PreparedMesh, path, sheet, corners) -> float | None:
+    """Actuated joint value where a pad closing along its path first touches the mesh.
+
+    Conservative advancement: the pad's sheet may move as far as its distance to the mesh
+    (FCL) before it can touch, and no point of it moves faster than ``path.chain.speed``;
+    a step that lands inside the mesh is halved back to the touch.
+
+    Parameters
+    ----------
+    mesh : PreparedMesh
+    path : contact.gripper.FingerPath
+    sheet : MeshBVH
+        The pad area in the finger frame (``gripper.pad_sheet``).
+    corners : (k, 3) float
+        The pad's corners in the finger frame (``gripper.pad_corners``).
+
+    Returns
+    -------
+    q : float or None
+        Within ``PATH_TOUCH`` of the first touch; None when the finger closes fully
+        without touching.
+    """
+    q, end = float(path.start), float(path.end)
+    distance = mesh.bvh.distance_to(sheet, path.finger2obj(q))
+    for _ in range(PATH_STEPS):
+        if distance <= PATH_TOUCH:
+            return q
+        if q == end:
+            return None
+        speed = path.chain.speed(q, corners)
+        step = distance / speed if speed > 0.0 else abs(end - q)
+        nxt = end if step >= abs(end - q) else q + np.copysign(step, end - q)
+        ahead = mesh.bvh.distance_to(sheet, path.finger2obj(nxt))
+        while ahead == 0.0 and speed * abs(nxt - q) > PATH_TOUCH:
+            mid = 0.5 * (q + nxt)
+            if (gap := mesh.bvh.distance_to(sheet, path.finger2obj(mid))) == 0.0:
+                nxt = mid
+            else:
+                q, distance = mid, gap
+        if ahead == 0.0:
+            return q
+        q, distance = nxt, ahead
+    return q
