@@ -104,3 +104,19 @@ def default_t1(normals) -> np.ndarray:
     axis = np.eye(3)[np.argmin(np.abs(normals), axis=1)]
     t1 = axis - (axis * normals).sum(1, keepdims=True) * normals
     return t1 / np.linalg.norm(t1, axis=1, keepdims=True)
+
+
+def nearest_rotation(r) -> np.ndarray:
+    """The rotation nearest each (3, 3) matrix in Frobenius norm: its polar factor ``U V^T``
+    (from the SVD ``R = U S V^T``); right for a matrix with positive determinant.
+
+    Parameters
+    ----------
+    r : (..., 3, 3) float
+
+    Returns
+    -------
+    rotation : (..., 3, 3) float
+    """
+    u, _, vt = np.linalg.svd(r)
+    return u @ vt

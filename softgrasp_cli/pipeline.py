@@ -6,6 +6,7 @@ A candidate that fails becomes a record with ``status: error``; the batch goes o
 
 from __future__ import annotations
 
+import itertools
 import logging
 import signal
 from dataclasses import dataclass, replace
@@ -15,12 +16,15 @@ from typing import Iterable, Iterator
 import numpy as np
 
 from .contact import pads
-from .contact.gripper import Gripper, placements
+from .contact.gripper import Gripper, pad_corners, placements
 from .contact.mesh import MeshError, PreparedMesh, implausible, load_mesh
 from .contact.patch import Patch, press_pad
+from .contact.placement import touch_along_path
 from .errors import OutOfRange, WorkerLost
 from .frames import pad_frame
 from .input import Candidate, ContactParams, InputError, Job, build_gripper, load_job, pad_shape
+from .input.candidates import candidate_id, shared_ids
+from .input.manifest import expand
 from .input.fields import center_fault
 from .output.records import FingerRecord, GraspRecord, Status
 from .quality import ferrari_canny, grasp_quality, holding_forces, linearised_quality, max_weight
@@ -81,6 +85,10 @@ class Scene:
         m, for ``epsilon``.
     warnings : tuple of str
         Carried into every record (e.g. the centre of mass was estimated).
+    object : str or None
+        The object's name, carried into every record.
+    source : str or None
+        The candidate file as given, carried into every record.
     """
 
     mesh: PreparedMesh
@@ -93,21 +101,31 @@ class Scene:
     compare: Comparisons
     torque_length: float
     warnings: tuple
+    object: str | None = None
+    source: str | None = None
 
 
 class MeshCache:
-    """Prepared meshes of one run, keyed by resolved path, units and file state."""
+    """Prepared meshes of one run, keyed by resolved path, units, scale and file state."""
 
     def __init__(self):
         self._meshes: dict[tuple, PreparedMesh] = {}
 
-    def get(self, path, units: str) -> PreparedMesh:
+    def get(self, path, units: str, scale: float = 1.0) -> PreparedMesh:
+        path, key = self._key(path, units, scale)
+        if key not in self._meshes:
+            self._meshes[key] = load_mesh(path, units, scale)
+        return self._meshes[key]
+
+    def add(self, path, mesh: PreparedMesh, units: str = "m", scale: float = 1.0) -> None:
+        """Give ``get(path, units, scale)`` a mesh prepared already (one given in memory)."""
+        self._meshes[self._key(path, units, scale)[1]] = mesh
+
+    @staticmethod
+    def _key(path, units: str, scale: float) -> tuple:
         path = Path(path).resolve()
         stat = path.stat() if path.exists() else None
-        key = (str(path), units, stat and (stat.st_mtime_ns, stat.st_size))
-        if key not in self._meshes:
-            self._meshes[key] = load_mesh(path, units)
-        return self._meshes[key]
+        return path, (str(path), units, float(scale), stat and (stat.st_mtime_ns, stat.st_size))
 
 
 def scene_for(job: Job, cache: MeshCache | None = None, compare: Comparisons = Comparisons()) -> Scene:
@@ -120,7 +138,7 @@ def scene_for(job: Job, cache: MeshCache | None = None, compare: Comparisons = C
     """
     cache = cache or MeshCache()
     try:
-        mesh = cache.get(job.object.mesh, job.object.units)
+        mesh = cache.get(job.object.mesh, job.object.units, job.object.scale)
     except MeshError as exc:
         raise InputError(job.source, None, "object.mesh", str(exc)) from exc
     warnings = ()
@@ -137,7 +155,8 @@ def scene_for(job: Job, cache: MeshCache | None = None, compare: Comparisons = C
     length = compare.torque_length
     if length is None:
         length = float(np.max(np.linalg.norm(mesh.vertices - com, axis=1))) if compare.ferrari_canny else 0.0
-    return Scene(mesh, job.contact, job.object.mass, job.gravity, com, pad, gripper, compare, length, warnings)
+    return Scene(mesh, job.contact, job.object.mass, job.gravity, com, pad, gripper, compare, length, warnings,
+                 job.object.name, str(job.source))
 
 
 def contact_patches(scene: Scene, candidate: Candidate) -> list[tuple[Patch, np.ndarray, np.ndarray]]:
@@ -161,36 +180,86 @@ def pose_patches(scene: Scene, candidate: Candidate) -> tuple[list[tuple[Patch, 
 
     A finger link is checked at its open position and where its pad first touches (or
     where it has closed fully); the pad's own press into the object is the soft layer's,
-    not a collision. The palm is checked at the pose.
+    not a collision. The palm, and any other link the joint moves, is checked at the pose.
+    A finger closing along a path (docs/CONVENTIONS.md, "Path closing") presses from its
+    first touch along its normal there.
     """
     gripper, c, mesh = scene.gripper, scene.contact, scene.mesh  # the gripper and width fit (input.fit)
     out, hits = [], []
     if gripper.palm is not None and mesh.bvh.collides_with(gripper.palm.bvh, candidate.pose):
         hits.append("palm")
-    for finger, place in zip(gripper.fingers, placements(gripper, candidate.pose, candidate.width)):
-        patch = press_pad(
-            mesh, place.point, place.normal, finger.pad, c.h_max, pad_axis=place.pad_axis,
-            press=c.press, stiffness=c.stiffness, f_max=c.f_max, start=0.0, travel=place.travel,
-        )
-        out.append((patch, place.normal, place.pad_axis))
+    try:
+        places = placements(gripper, candidate.pose, candidate.width)
+    except ValueError as exc:  # a width the joint cannot open to
+        raise InputError(scene.source, candidate.id, "width", str(exc)) from None
+    if gripper.links:  # other links a URDF joint moves, where the fingers start
+        q = gripper.actuation.joint_value(gripper.chains, candidate.width)
+        for name, chain, link in gripper.links:
+            if mesh.bvh.collides_with(link.bvh, candidate.pose @ chain.finger2grasp(q)):
+                hits.append(f"link {name}")
+    for finger, place in zip(gripper.fingers, places):
+        if place.path is None:
+            patch = press_pad(
+                mesh, place.point, place.normal, finger.pad, c.h_max, pad_axis=place.pad_axis,
+                press=c.press, stiffness=c.stiffness, f_max=c.f_max, start=0.0, travel=place.travel,
+            )
+            out.append((patch, place.normal, place.pad_axis))
+            closed = patch.touch - place.normal @ place.point if patch.in_contact else place.travel
+            # backed off by a hair: a link resting on the surface touches it, it is not inside
+            rest = place.moved(closed - COLLISION_CLEARANCE)
+        else:
+            patch, frame = _press_along_path(mesh, finger, place, c)
+            out.append((patch, frame[:3, 2].copy(), frame[:3, 0].copy()))
+            rest = _backed(frame, COLLISION_CLEARANCE)
         if finger.link is None:
             continue
-        closed = patch.touch - place.normal @ place.point if patch.in_contact else place.travel
-        # backed off by a hair: a link resting on the surface touches it, it is not inside
-        back = COLLISION_CLEARANCE
-        if mesh.bvh.collides_with(finger.link.bvh, place.moved(-back)) or mesh.bvh.collides_with(
-            finger.link.bvh, place.moved(closed - back)
+        if mesh.bvh.collides_with(finger.link.bvh, place.moved(-COLLISION_CLEARANCE)) or mesh.bvh.collides_with(
+            finger.link.bvh, rest
         ):
             hits.append(f"finger {finger.name}")
     return out, hits
 
 
-def score_candidate(scene: Scene, candidate: Candidate) -> GraspRecord:
+#: A pad that touched along its path is pressed from its pose there, sliding at most this
+#: far (m) along its normal to meet the surface found within ``placement.PATH_TOUCH``.
+PATH_SLIDE = 1e-6
+
+
+def _press_along_path(mesh, finger, place, c) -> tuple[Patch, np.ndarray]:
+    """A path finger's patch, and its finger frame (4, 4) at first touch (or closed fully)."""
+    path = place.path
+    q = touch_along_path(mesh, path, finger.sheet, pad_corners(finger.pad))
+    frame = path.finger2obj(path.end if q is None else q)
+    if q is None:
+        return press_pad(mesh, frame[:3, 3], frame[:3, 2], finger.pad, c.h_max, pad_axis=frame[:3, 0],
+                         start=0.0, travel=0.0), frame
+    patch = press_pad(
+        mesh, frame[:3, 3], frame[:3, 2], finger.pad, c.h_max, pad_axis=frame[:3, 0],
+        press=c.press, stiffness=c.stiffness, f_max=c.f_max, start=0.0, travel=PATH_SLIDE,
+    )
+    return patch, frame
+
+
+def _backed(finger2obj, distance: float) -> np.ndarray:
+    """(4, 4) a finger frame moved ``distance`` (m) back against its pressing direction."""
+    out = finger2obj.copy()
+    out[:3, 3] -= out[:3, 2] * distance
+    return out
+
+
+def score_candidate(scene: Scene, candidate: Candidate, labels: dict | None = None) -> GraspRecord:
     """Score one candidate; exceptions become ``status: error`` records.
 
     An ``InputError`` (the candidate cannot be prepared) has ``reason_code``
     ``INVALID_INPUT``; any other exception is a fault of softgrasp, ``INTERNAL_ERROR``.
+    The record carries the scene's ``object`` and ``source`` and the candidate's
+    ``labels`` (a data set's).
     """
+    record = _attempt(scene, candidate)
+    return replace(record, object=scene.object, source=scene.source, labels=labels)
+
+
+def _attempt(scene: Scene, candidate: Candidate) -> GraspRecord:
     try:
         return _score(scene, candidate)
     except InputError as exc:
@@ -296,9 +365,10 @@ def prepare_scenes(jobs, cache: MeshCache | None = None, compare: Comparisons = 
 
 
 def prepare(paths: Iterable, overrides: Iterable[str] = (), compare: Comparisons = Comparisons(),
-            *, meshes: bool = True) -> tuple[list, dict]:
+            *, meshes: bool = True, mesh_root=None) -> tuple[list, dict]:
     """Everything scoring does before it presses the first pad: read and check every file
-    (each candidate against its gripper too), then load every mesh and gripper.
+    (each candidate of a list against its gripper too; an array file's rows as they are
+    read), then load every mesh and gripper.
 
     ``softgrasp validate`` and ``softgrasp score`` both run it, so a file one accepts the
     other accepts, and a candidate one rejects the other rejects with the same message.
@@ -306,16 +376,20 @@ def prepare(paths: Iterable, overrides: Iterable[str] = (), compare: Comparisons
     Parameters
     ----------
     paths : iterable of str or Path
-        Candidate files (``-`` for stdin).
+        Candidate files (``-`` for stdin), ACRONYM files, glob patterns and manifests
+        (``input.manifest``).
     overrides : iterable of str
         ``key=value`` items applied to every file.
     compare : Comparisons
     meshes : bool
         Also load the meshes and grippers (the scenes); without, the scenes are empty.
+    mesh_root : str or Path, optional
+        The data set root of ACRONYM files' meshes (``--mesh-root``).
 
     Returns
     -------
     jobs : list of Job
+        Files of one object that share ids are warned about (``input.candidates.shared_ids``).
     scenes : dict
         Scenes by job position (``prepare_scenes``).
 
@@ -324,8 +398,25 @@ def prepare(paths: Iterable, overrides: Iterable[str] = (), compare: Comparisons
     InputError
         The first fault of a whole file.
     """
-    jobs = [load_job(p, overrides) for p in paths]
+    overrides = tuple(overrides)
+    jobs = [load_job(listed.path, overrides, mesh_root=mesh_root, document=listed.document)
+            for listed in expand(paths)]
+    for note in shared_ids(jobs):
+        log.warning("%s", note)
     return jobs, prepare_scenes(jobs, compare=compare) if meshes else {}
+
+
+def tasks(jobs, skip: int = 0) -> Iterator[tuple]:
+    """``(job position, candidate index, candidate or InputError, labels)`` of every
+    candidate after the first ``skip``, in input order, read as they are asked for."""
+    for j, job in enumerate(jobs):
+        n = len(job.candidates)
+        if skip >= n:
+            skip -= n
+            continue
+        for k, item in enumerate(itertools.islice(iter(job.candidates), skip, None), start=skip):
+            yield j, k, item, job.labels(k)
+        skip = 0
 
 
 def score_jobs(jobs, workers: int = 1, skip: int = 0, scenes: dict | None = None,
@@ -344,7 +435,9 @@ def score_jobs(jobs, workers: int = 1, skip: int = 0, scenes: dict | None = None
     compare : Comparisons
 
     A candidate's record does not depend on which worker scored it, so the output is the
-    same for any number of workers. Forked workers inherit the prepared scenes.
+    same for any number of workers. Forked workers inherit the prepared scenes; this
+    process reads the candidates (an array file's in blocks, never all at once) and hands
+    them out a few chunks at a time, so memory stays bounded however many there are.
 
     Raises
     ------
@@ -353,13 +446,13 @@ def score_jobs(jobs, workers: int = 1, skip: int = 0, scenes: dict | None = None
     """
     jobs = list(jobs)
     scenes = dict(scenes or {})
-    tasks = [(j, k) for j, job in enumerate(jobs) for k in range(len(job.candidates))][skip:]
     if workers <= 1:
         context = _Context(jobs, scenes, MeshCache(), compare)
-        for task in tasks:
+        for task in tasks(jobs, skip):
             yield context.record(task)
         return
-    yield from _pool_records(jobs, scenes, compare, tasks, workers)
+    total = max(sum(len(job.candidates) for job in jobs) - skip, 0)
+    yield from _pool_records(jobs, scenes, compare, tasks(jobs, skip), total, workers)
 
 
 #: Tasks a worker scores per request, and requests in flight per worker: small chunks keep
@@ -368,8 +461,9 @@ CHUNK = 4
 IN_FLIGHT = 4
 
 
-def _pool_records(jobs, scenes, compare, tasks, workers) -> Iterator[GraspRecord]:
-    """Records of ``tasks`` scored by a pool of ``workers`` processes, in order.
+def _pool_records(jobs, scenes, compare, todo, total: int, workers) -> Iterator[GraspRecord]:
+    """Records of the tasks ``todo`` (``total`` of them) scored by a pool of ``workers``
+    processes, in order.
 
     A pool of ``concurrent.futures`` notices a worker that dies (``multiprocessing.Pool``
     would wait for its results for ever); the run then stops with ``WorkerLost``.
@@ -383,19 +477,22 @@ def _pool_records(jobs, scenes, compare, tasks, workers) -> Iterator[GraspRecord
     # a forked worker gets the prepared scenes as they are; a spawned one prepares its own
     executor = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork" if fork else "spawn"),
                                    initializer=_worker_init, initargs=(jobs, scenes if fork else {}, compare))
-    chunks = deque(tasks[i:i + CHUNK] for i in range(0, len(tasks), CHUNK))
+    todo = iter(todo)
+    handed = 0  # tasks handed out so far
     pending = deque()
+    chunk = list(itertools.islice(todo, CHUNK))  # made as needed, never all at once
     finished = False
     try:
-        while chunks or pending:
+        while chunk or pending:
             try:
-                while chunks and len(pending) < IN_FLIGHT * workers:
-                    pending.append((chunks[0], executor.submit(_worker_chunk, chunks[0])))
-                    chunks.popleft()  # once handed out: a refused chunk still counts as remaining
+                while chunk and len(pending) < IN_FLIGHT * workers:
+                    pending.append((chunk, executor.submit(_worker_chunk, chunk)))
+                    handed += len(chunk)  # once handed out: a refused chunk still counts as remaining
+                    chunk = list(itertools.islice(todo, CHUNK))
                 records = pending[0][1].result()
             except BrokenProcessPool:
-                lost = [candidate_id(jobs[j].candidates[k]) for chunk, _ in pending for j, k in chunk]
-                raise WorkerLost(lost, len(lost) + sum(map(len, chunks))) from None
+                lost = [candidate_id(item) for held, _ in pending for _, _, item, _ in held]
+                raise WorkerLost(lost, len(lost) + total - handed) from None
             pending.popleft()
             yield from records
         finished = True
@@ -407,7 +504,7 @@ def _pool_records(jobs, scenes, compare, tasks, workers) -> Iterator[GraspRecord
 
 
 def score(paths: Iterable, overrides: Iterable[str] = (), workers: int = 1,
-          compare: Comparisons = Comparisons()) -> Iterator[GraspRecord]:
+          compare: Comparisons = Comparisons(), *, mesh_root=None) -> Iterator[GraspRecord]:
     """Score candidate files: the Python entry point behind ``softgrasp score``.
 
     Parameters
@@ -420,8 +517,10 @@ def score(paths: Iterable, overrides: Iterable[str] = (), workers: int = 1,
         Processes to score with.
     compare : Comparisons
         Classical measures to add to each record.
+    mesh_root : str or Path, optional
+        The data set root of ACRONYM files' meshes.
     """
-    jobs, scenes = prepare(paths, overrides, compare)
+    jobs, scenes = prepare(paths, overrides, compare, mesh_root=mesh_root)
     yield from score_jobs(jobs, workers, scenes=scenes, compare=compare)
 
 
@@ -432,14 +531,16 @@ class _Context:
         self.jobs, self.scenes, self.cache, self.compare = jobs, scenes, cache, compare
 
     def record(self, task) -> GraspRecord:
-        j, k = task
-        candidate = self.jobs[j].candidates[k]
+        j, _, candidate, labels = task
         if isinstance(candidate, InputError):
-            return GraspRecord(id=_error_id(candidate), status=Status.ERROR,
-                               reason_code=Reason.INVALID_INPUT, error=str(candidate))
+            job = self.jobs[j]
+            return GraspRecord(id=candidate_id(candidate), status=Status.ERROR,
+                               object=job.object.name, source=str(job.source),
+                               reason_code=Reason.INVALID_INPUT, error=str(candidate),
+                               labels=labels)
         if j not in self.scenes:
             self.scenes[j] = scene_for(self.jobs[j], self.cache, self.compare)
-        return score_candidate(self.scenes[j], candidate)
+        return score_candidate(self.scenes[j], candidate, labels)
 
 
 # A worker process's context: set once by the pool initializer, never shared.
@@ -455,12 +556,3 @@ def _worker_init(jobs, scenes, compare) -> None:
 
 def _worker_chunk(tasks) -> list:
     return [_WORKER[0].record(task) for task in tasks]
-
-
-def candidate_id(candidate) -> str:
-    """The id a candidate's record will carry (also for one that failed validation)."""
-    return _error_id(candidate) if isinstance(candidate, InputError) else candidate.id
-
-
-def _error_id(error: InputError) -> str:
-    return str(error.candidate) if error.candidate is not None else ""

@@ -19,6 +19,7 @@ import yaml
 import test_cli
 import test_config as tc
 import test_gripper
+import test_urdf
 
 INPUT = "input.yaml"
 
@@ -163,7 +164,7 @@ BAD += [
                                                     + "gravity_direction: [0, 0, 0]\n")),
         beyond_schema=UNIT_LENGTH),
     Bad("pose-without-width", _text(_pose("{position: [0, 0, 0], quaternion: [1, 0, 0, 0]}",
-                                          width=""), JAW)),
+                                          width=""), JAW), beyond_schema=GRIPPER),
     Bad("pose-zero-width", _text(_pose("{position: [0, 0, 0], quaternion: [1, 0, 0, 0]}",
                                        width="width: 0\n"), JAW)),
     Bad("pose-both-forms", _text(_pose("{position: [0, 0, 0], quaternion: [1, 0, 0, 0], "
@@ -292,4 +293,137 @@ for name, change in {
         "finger-pad-circle-1e300": lambda s: s["fingers"][0].update(pad={"circle": 1e300})}.items():
     BAD.append(Bad(f"gripper-{name}", _gripper_doc(change), faulty="my-jaw.yaml"))
 
+# test_urdf's table: URDF grippers written inline, each fault named by its field
+def _urdf_doc(change) -> Callable[[Path], None]:
+    def build(folder: Path) -> None:
+        (folder / INPUT).write_text(yaml.safe_dump({
+            "version": 1, "object": {"mesh": "box.stl", "mass": 0.2},
+            "gripper": test_urdf.bad_gripper(change),
+            "candidates": [{"id": "p", "pose": {"position": [0, 0, 0], "quaternion": [1, 0, 0, 0]},
+                            "width": 0.1}]}, sort_keys=False))
+    return build
+
+
+for name, (change, field, _) in test_urdf.URDF_ERRORS.items():
+    BAD.append(Bad(f"urdf-{name}", _urdf_doc(change),
+                   beyond_schema=None if name == "one-finger" else FILES))
+
+assert len({b.name for b in BAD}) == len(BAD), "case names must be unique"
+
+
+# planner output (issue 11): array references, their files, manifests and globs
+def _arrays(reference: str, arrays: dict, header: str = BUNDLED_HEADER,
+            files: dict | None = None) -> Callable[[Path], None]:
+    """A candidate file whose candidates are ``reference``, beside the array files
+    ``arrays`` ({name: builder(folder) -> None})."""
+    def build(folder: Path) -> None:
+        for name, make in arrays.items():
+            make(folder / name)
+        _text(header + f"candidates: {reference}\n", files)(folder)
+    return build
+
+
+def _npz(**columns):
+    import numpy as np
+    return lambda path: np.savez(path, **{k: v() for k, v in columns.items()})
+
+
+def _top(n: int = 2):
+    import numpy as np
+    t = np.tile(np.eye(4), (n, 1, 1))
+    t[:, :3, :3] = np.diag([1.0, -1.0, -1.0])
+    t[:, 2, 3] = 0.03
+    return t
+
+
+def _tilted():
+    t = _top()
+    t[1, 0, 0] += 0.01  # beyond 1e-3 of a rotation
+    return t
+
+
+def _pickled():
+    import numpy as np
+    return np.array([{1: _top()}], dtype=object)
+
+
+ARRAY = "array file contents are not in the text"
+BAD += [
+    Bad("array-missing-file", _arrays("{file: none.npz, transforms: t}", {}), beyond_schema=FILES),
+    Bad("array-missing-key", _arrays("{file: g.npz, transforms: poses}",
+                                     {"g.npz": _npz(transforms=_top)}), beyond_schema=ARRAY),
+    Bad("array-pickled", _arrays("{file: g.npz, transforms: pred_grasps_cam, widths: 0.08}",
+                                 {"g.npz": _npz(pred_grasps_cam=_pickled)}), beyond_schema=ARRAY),
+    Bad("array-widths-of-another-length", _arrays(
+        "{file: g.npz, transforms: t, widths: w}",
+        {"g.npz": _npz(t=_top, w=lambda: _top(3)[:, 0, 0])}), beyond_schema=ARRAY),
+    Bad("array-unknown-key", _arrays("{file: g.npz, transforms: t, width: 0.08}",
+                                     {"g.npz": _npz(t=_top)})),
+    Bad("array-negative-width", _arrays("{file: g.npz, transforms: t, widths: -0.08}",
+                                        {"g.npz": _npz(t=_top)})),
+    Bad("array-row-not-a-rotation", _arrays("{file: g.npz, transforms: t, widths: 0.08}",
+                                            {"g.npz": _npz(t=_tilted)}), beyond_schema=ARRAY),
+    Bad("array-row-above-max-width", _arrays("{file: g.npz, transforms: t, widths: 0.5}",
+                                             {"g.npz": _npz(t=_top)}), beyond_schema=ARRAY),
+    Bad("array-without-width", _arrays("{file: g.npz, transforms: t}",
+                                       {"g.npz": _npz(t=_top)}, header=POSE_HEADER,
+                                       files=JAW), beyond_schema=GRIPPER),
+    Bad("array-without-a-gripper-with-fingers", _arrays("{file: g.npz, transforms: t, widths: 0.08}",
+                                                        {"g.npz": _npz(t=_top)},
+                                                        header=tc.HEADER), beyond_schema=GRIPPER),
+    Bad("array-duplicate-ids", _arrays(
+        "{file: g.npz, transforms: t, widths: 0.08, ids: i}",
+        {"g.npz": _npz(t=_top, i=lambda: __import__("numpy").array(["a", "a"]))}),
+        beyond_schema=ARRAY),
+    Bad("array-of-another-file-kind", _arrays("{file: g.txt, transforms: t}",
+                                              {"g.txt": lambda p: p.write_text("1 2 3\n")}),
+        beyond_schema=FILES),
+    Bad("object-scale-zero", _text(GOOD.replace("mass: 0.5", "mass: 0.5, scale: 0"))),
+    Bad("object-name-empty", _text(GOOD.replace("mass: 0.5", "mass: 0.5, name: ''"))),
+    # a manifest as the file named: no candidate file, so any schema of one refuses it
+    Bad("manifest-in-a-cycle", _text("manifest: [input.yaml]\n")),
+    Bad("manifest-entry-not-a-path", _text("manifest: [3]\n")),
+    Bad("manifest-glob-matching-nothing", _text("manifest: ['nothing/*.yaml']\n")),
+    Bad("manifest-listing-a-bad-file", _text("manifest: [other.yaml]\n",
+                                             {"other.yaml": "version: 1\n"})),
+]
+assert len({b.name for b in BAD}) == len(BAD), "case names must be unique"
+
+
+# ACRONYM grasp files (HDF5), named by a manifest: the candidate file of these cases
+def _acronym(change=None) -> Callable[[Path], None]:
+    def build(folder: Path) -> None:
+        import h5py
+        import numpy as np
+        (folder / "meshes").mkdir(exist_ok=True)
+        (folder / "meshes" / "box.stl").write_bytes((folder / "box.stl").read_bytes())
+        (folder / "grasps").mkdir(exist_ok=True)
+        data = {"object/file": "meshes/box.stl", "object/scale": 1.0, "object/mass": 0.3,
+                "object/friction": 1.0, "gripper/type": "panda",
+                "gripper/configuration": 0.04, "grasps/transforms": _top(),
+                "grasps/qualities/flex/object_in_gripper": np.array([1, 0])}
+        if change is not None:
+            change(data)
+        with h5py.File(folder / "grasps" / "box.h5", "w") as f:
+            for key, value in data.items():
+                f[key] = value
+        (folder / INPUT).write_text("manifest: [grasps/box.h5]\n")
+    return build
+
+
+HDF5 = "an HDF5 file is not text a JSON Schema reads"
+BAD += [
+    Bad("acronym-unknown-gripper-type", _acronym(lambda d: d.update({"gripper/type": "robotiq"})),
+        faulty="grasps/box.h5", beyond_schema=HDF5),
+    Bad("acronym-mesh-not-found", _acronym(lambda d: d.update({"object/file": "meshes/no.obj"})),
+        faulty="grasps/box.h5", beyond_schema=HDF5),
+    Bad("acronym-label-of-another-length", _acronym(lambda d: d.update(
+        {"grasps/qualities/flex/object_in_gripper": [1, 0, 1]})), faulty="grasps/box.h5",
+        beyond_schema=HDF5),
+    # without grasps/transforms it is no ACRONYM file: an HDF5 file of another layout
+    Bad("acronym-without-transforms", _acronym(lambda d: d.pop("grasps/transforms")),
+        faulty="grasps/box.h5", beyond_schema=HDF5),
+    Bad("acronym-friction-beyond-range", _acronym(lambda d: d.update({"object/friction": 50.0})),
+        faulty="grasps/box.h5", beyond_schema=HDF5),
+]
 assert len({b.name for b in BAD}) == len(BAD), "case names must be unique"

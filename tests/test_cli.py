@@ -536,7 +536,7 @@ def test_set_mu_equals_the_file_with_that_mu(box, tmp_path):
     by_file = invoke("score", in_file)
     default = invoke("score", path)
     assert by_set.exit_code == by_file.exit_code == default.exit_code == 0
-    assert by_set.stdout == by_file.stdout
+    assert by_set.stdout == by_file.stdout.replace(str(in_file), str(path))  # but the source
     rows = {r["id"]: r for r in csv.DictReader(io.StringIO(by_set.stdout))}
     base = {r["id"]: r for r in csv.DictReader(io.StringIO(default.stdout))}
     assert float(rows["sym"]["q"]) == pytest.approx(q_symmetric(0.5), rel=1e-6)  # 10.61 N

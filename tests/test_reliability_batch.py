@@ -106,9 +106,9 @@ import sys
 import numpy as np
 from softgrasp_cli import pipeline
 original = pipeline.score_candidate
-def score_candidate(scene, candidate):
+def score_candidate(scene, candidate, *rest):
     np.float64(1.0) / np.float64(0.0)
-    return original(scene, candidate)
+    return original(scene, candidate, *rest)
 pipeline.score_candidate = score_candidate
 from softgrasp_cli.cli.main import cli
 cli(sys.argv[1:], prog_name="softgrasp")

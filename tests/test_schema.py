@@ -162,9 +162,12 @@ DOC_TABLES = {
     ("Candidate file", "`candidates[i]`"): schema.Candidate,
     ("Candidate file", "`candidates[i].contacts[k]`"): schema.ContactSpec,
     ("Candidate file", "`candidates[i].pose`"): schema.PoseSpec,
+    ("Candidate file", "`candidates: {file: ...}`"): schema.ArrayReference,
     ("Gripper file", "The file"): schema.GripperFile,
     ("Gripper file", "`palm`"): schema.PalmSpec,
     ("Gripper file", "`fingers[k]`"): schema.FingerSpec,
+    ("URDF grippers", "The gripper"): schema.UrdfSpec,
+    ("URDF grippers", "`frame`"): schema.UrdfFrame,
 }
 
 

@@ -13,6 +13,12 @@ overrides = click.option(
 
 files = click.argument("files", nargs=-1, required=True, type=click.Path(allow_dash=True))
 
+mesh_root = click.option(
+    "--mesh-root", type=click.Path(file_okay=False), metavar="DIR",
+    help="The data set root an ACRONYM file's object/file starts from (default: the folder "
+         "above its grasps/), for files moved away from their meshes.",
+)
+
 
 class ConditionMet(Exception):
     """A command's failure condition was met (``score --fail-on``, ``validate`` finding an

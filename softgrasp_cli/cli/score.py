@@ -6,6 +6,7 @@ import contextlib
 import dataclasses
 import hashlib
 import logging
+import os
 import sys
 import warnings
 
@@ -16,7 +17,7 @@ from ..errors import OutputError, WorkerLost
 from ..input.documents import STDIN_NAME
 from ..output import writers
 from ..output.records import Status
-from ..pipeline import Comparisons, candidate_id, prepare, score_jobs
+from ..pipeline import Comparisons, prepare, score_jobs
 from . import options
 from .options import ConditionMet
 
@@ -26,10 +27,11 @@ log = logging.getLogger(__name__)
 @click.command()
 @options.files
 @click.option("-o", "--output", default="-", show_default=True, type=click.Path(allow_dash=True),
-              help="Output file; the format follows its suffix (.csv, .json, .jsonl). '-' is stdout.")
-@click.option("--format", "fmt", type=click.Choice(["csv", "json", "jsonl"]),
-              help="Output format (default: from the suffix of -o, else csv).")
+              help=f"Output file; the format follows its suffix ({', '.join(writers.SUFFIXES)}). '-' is stdout.")
+@click.option("--format", "fmt", type=click.Choice(list(writers.FORMATS)),
+              help="Output format (default: from the suffix of -o, else csv; parquet to a pipe or '-' needs it).")
 @options.overrides
+@options.mesh_root
 @click.option("-w", "--workers", default=1, show_default=True, type=click.IntRange(min=1),
               help="Worker processes; the output is the same for any number.")
 @click.option("--resume", is_flag=True,
@@ -51,9 +53,10 @@ log = logging.getLogger(__name__)
 @click.option("--torque-length", type=options.PositiveLength(),
               help="Torque scale (m) of --compare ferrari-canny [default: the object's largest radius about its centre of mass].")
 @click.pass_context
-def score(ctx, files, output, fmt, overrides, workers, resume, overwrite, fail_on, progress,
-          quiet, compare, edges, soft_samples, torque_length) -> None:
-    """Score every candidate of FILES (YAML or JSON; '-' reads stdin).
+def score(ctx, files, output, fmt, overrides, mesh_root, workers, resume, overwrite, fail_on,
+          progress, quiet, compare, edges, soft_samples, torque_length) -> None:
+    """Score every candidate of FILES (YAML or JSON candidate files, ACRONYM .h5 files,
+    quoted glob patterns, manifests; '-' reads stdin).
 
     Records come in input order, one per candidate. Exit status: 0 done, 1 a --fail-on
     condition was met, 2 bad usage or a whole input or output that cannot be used,
@@ -64,6 +67,8 @@ def score(ctx, files, output, fmt, overrides, workers, resume, overwrite, fail_o
     Examples:
       softgrasp score configs/examples/bottle.yaml
       softgrasp score a.yaml b.yaml -o scores.jsonl --workers 2
+      softgrasp score 'acronym/grasps/*.h5' --mesh-root acronym -o scores.csv
+      softgrasp score objects.yaml -o scores.jsonl     # a manifest: {manifest: [...]}
       cat candidates.yaml | softgrasp score - --format json | jq '.[].q'
       softgrasp score bottle.yaml --set contact.press=force --set contact.stiffness=2e7
       softgrasp score batch.yaml -o run.jsonl --resume
@@ -82,12 +87,15 @@ def score(ctx, files, output, fmt, overrides, workers, resume, overwrite, fail_o
     comparisons = Comparisons(linearised="linearised" in compare, ferrari_canny="ferrari-canny" in compare,
                               edges=edges, soft_samples=soft_samples, torque_length=torque_length)
     # every file, mesh and gripper is checked before any output: a bad one costs no half-file
-    jobs, scenes = prepare(files, overrides, comparisons)
+    jobs, scenes = prepare(files, overrides, comparisons, mesh_root=mesh_root)
     if quiet:
         logging.getLogger("softgrasp_cli").setLevel(logging.ERROR)
         warnings.simplefilter("ignore", RuntimeWarning)  # the command group restores the filters
     for j, job in enumerate(jobs):
-        log.info("%s: %d candidates, %d invalid", job.source, len(job.candidates), len(job.errors))
+        if job.lazy:  # an array file's rows are checked as they are scored, not twice
+            log.info("%s: %d candidates", job.source, len(job.candidates))
+        else:
+            log.info("%s: %d candidates, %d invalid", job.source, len(job.candidates), len(job.errors))
         for warning in scenes[j].warnings:  # also in every record of the file
             log.warning("%s: %s", job.source, warning)
     total = sum(len(job.candidates) for job in jobs)
@@ -96,12 +104,13 @@ def score(ctx, files, output, fmt, overrides, workers, resume, overwrite, fail_o
     if target.kind == "file" and fmt == "jsonl":  # what a later --resume must match
         writers.write_settings(target, settings)
     n_fingers = max((_finger_count(job) for job in jobs), default=0)
+    labels = tuple(dict.fromkeys(name for job in jobs for name in job.label_names))
     show = progress if progress is not None else sys.stderr.isatty()
     if quiet or ctx.find_root().params.get("quiet"):
         show = False
 
     try:
-        with writers.open_writer(output, fmt, n_fingers=n_fingers, append=resume) as writer:
+        with writers.open_writer(output, fmt, n_fingers=n_fingers, append=resume, labels=labels) as writer:
             # closed on the way out of the block, so that no worker outlives an interrupt
             with contextlib.closing(score_jobs(jobs, workers=workers, skip=done, scenes=scenes,
                                                compare=comparisons)) as records, \
@@ -134,30 +143,36 @@ def _already_written(target, jobs, settings: dict) -> tuple[int, set]:
     """How many leading records a JSON Lines file already holds for these jobs, and the
     ``--fail-on`` conditions they meet; the file's settings must be ``settings``."""
     _check_settings(target, settings)
-    written, failed = [], set()
+    # record by record beside the candidates' ids: neither side is held in memory
+    expected = ((job.object.name, cid) for job in jobs for cid in job.ids())
+    done, failed = 0, set()
     try:
         for obj in writers.read_jsonl_records(target.path):
-            written.append(str(obj["id"]))
+            name, cid = next(expected, (None, None))
+            # a record of a softgrasp before records named their object has only its id
+            if cid != str(obj["id"]) or obj.get("object", name) != name:
+                raise OutputError(f"cannot --resume: {target.name} does not hold the first records of these "
+                                  f"files, in order")
+            done += 1
             if obj.get("status") == Status.ERROR.value:
                 failed.add("error")
             if obj.get("stable") is not True:  # as ``not record.stable`` of a new record
                 failed.add("unstable")
     except ValueError as exc:
         raise OutputError(f"cannot --resume: {exc}") from exc
-    expected = [candidate_id(c) for job in jobs for c in job.candidates]
-    if written != expected[: len(written)]:
-        raise OutputError(f"cannot --resume: {target.name} does not hold the first records of these files, in order")
-    return len(written), failed
+    return done, failed
 
 
 def _settings(jobs, overrides, comparisons) -> dict:
     """What the records of a run depend on besides the candidates' ids: softgrasp's version,
     the ``--set`` overrides, the ``--compare`` options and the content of every input file
     (candidate files, meshes, gripper files; standard input has no content to hash)."""
-    inputs = {}
+    inputs, seen = {}, set()
     for job in jobs:
-        for path in (job.source, job.object.mesh, job.gripper.path):
-            if path is not None and str(path) not in inputs:
+        for path in (job.source, *job.files, job.object.mesh, job.gripper.path):
+            # an ACRONYM file is its own array file: each file's content is hashed once
+            if path is not None and os.path.abspath(str(path)) not in seen:
+                seen.add(os.path.abspath(str(path)))
                 inputs[str(path)] = _sha256(path)
     return {"softgrasp": __version__, "overrides": list(overrides),
             "compare": dataclasses.asdict(comparisons),
@@ -207,7 +222,8 @@ def _format(output, fmt):
 
 
 def _finger_count(job) -> int:
-    counts = [len(c.contacts) for c in job.valid if c.contacts is not None]
+    # an array file's rows are poses: its gripper says how many fingers
+    counts = [] if job.lazy else [len(c.contacts) for c in job.valid if c.contacts is not None]
     if job.gripper.mapping is not None:
         counts.append(len(job.gripper.mapping.get("fingers", ())))
     return max(counts, default=0)

@@ -75,7 +75,7 @@ class PreparedMesh:
     warnings: tuple
 
 
-def load_mesh(path, units: str = "m") -> PreparedMesh:
+def load_mesh(path, units: str = "m", scale: float = 1.0) -> PreparedMesh:
     """Load a mesh file (STL, OBJ, PLY, OFF, GLB, ...) and prepare it.
 
     Parameters
@@ -83,6 +83,8 @@ def load_mesh(path, units: str = "m") -> PreparedMesh:
     path : str or Path
     units : {'m', 'cm', 'mm'}
         Units the file's coordinates are in.
+    scale : float
+        Factor the mesh is multiplied by after ``units`` (a data set's object scale), > 0.
 
     Raises
     ------
@@ -92,6 +94,8 @@ def load_mesh(path, units: str = "m") -> PreparedMesh:
     path = Path(path)
     if units not in UNITS:
         raise MeshError(path, f"units must be one of {sorted(UNITS)}, got {units!r}")
+    if not (np.isfinite(scale) and scale > 0.0):
+        raise MeshError(path, f"scale must be a finite number > 0, got {scale!r}")
     special = checks.special_file(path)  # before any open: a named pipe would block it
     if special is not None:
         raise MeshError(path, f"is {special}, not a mesh file")
@@ -103,6 +107,9 @@ def load_mesh(path, units: str = "m") -> PreparedMesh:
         fault = _stl_fault(path)
         if fault is not None:
             raise MeshError(path, f"cannot read mesh: {fault}")
+    if path.suffix.lower() in _TEXT_FORMATS and _has_nul(path):
+        raise MeshError(path, f"cannot read mesh: not a valid {_format(path)} file: its bytes are not "
+                              f"text, where {_format(path)} is read as text")
     try:
         # materials and textures are not needed, and would need optional image packages; a
         # non-finite vertex is refused below, not warned about by the STL reader's normals
@@ -120,15 +127,23 @@ def load_mesh(path, units: str = "m") -> PreparedMesh:
         raise MeshError(path, "file holds no triangle mesh")
     if len(loaded.faces) == 0 and path.suffix.lower() == ".stl":
         raise MeshError(path, "cannot read mesh: an ASCII STL with no complete 'facet ... endfacet' triangle (truncated?)")
-    scaled = trimesh.Trimesh(np.asarray(loaded.vertices) * UNITS[units], loaded.faces, process=False)
+    scaled = trimesh.Trimesh(np.asarray(loaded.vertices) * (UNITS[units] * scale), loaded.faces, process=False)
     return prepare_mesh(scaled, name=str(path))
 
 
 #: trimesh's fallback for text that is not UTF-8; absent, the import fails on binary bytes
 #: given to a text reader.
 _TEXT_GUESSER = "charset_normalizer"
+#: Formats that trimesh reads as text only; a NUL byte in one is binary data, whatever an
+#: installed charset guesser would make of it.
+_TEXT_FORMATS = (".xyz", ".obj", ".off")
 #: Binary STL: an 80-byte header, a uint32 triangle count, then 50 bytes per triangle.
 _STL_HEADER, _STL_TRIANGLE = 84, 50
+
+
+def _has_nul(path, size: int = 1 << 16) -> bool:
+    with open(path, "rb") as f:
+        return b"\0" in f.read(size)
 
 
 def _format(path) -> str:

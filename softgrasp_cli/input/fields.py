@@ -273,6 +273,19 @@ def _mesh_file(value, info: ValidationInfo) -> Path:
     return readable_file(value, _base_dir(info))
 
 
+def _array_file(value, info: ValidationInfo) -> Path:
+    return readable_file(value, _base_dir(info), "array file")
+
+
+def key_or_positive(value):
+    """An array's key (a non-empty string) or a number > 0 (one value for every row)."""
+    if isinstance(value, str):
+        return text(value)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise Invalid(f"must be an array's key or a number > 0, got {describe(value)}")
+    return positive(value)
+
+
 #: Pad sizes accepted (a circle's radius, a rectangle's sides), m: from a micrometre, below
 #: which no mesh resolves the patch and the pad's area rounds away, to a metre, above any
 #: finger's pad and far from where its polygon's area overflows.
@@ -321,6 +334,7 @@ RANGES = {
     "h_max": (1e-7, 1.0, "m"),            # no deeper than the largest pad (PAD_SIZE)
     "stiffness": (1.0, 1e16, "N/m^3"),    # k = K/h: a foam over a thick layer to steel over 1 um
     "e_n": (0.0, 1.0, "m"),               # about a pad's radius: at most the largest pad
+    "scale": (1e-6, 1e6, ""),             # a mesh in micrometres to one in megametres
 }
 
 
@@ -374,6 +388,8 @@ Identifier = _field(identifier, {"anyOf": [
     {"allOf": [_NON_EMPTY, {"not": {"pattern": f"^{INDEX_MARK}"}}]}, {"type": "integer"}]})
 Version = _field(version, {"const": SUPPORTED_VERSION})
 MeshFile = _field(_mesh_file, {**_NON_EMPTY, "minLength": 1}, info=True)
+ArrayFile = _field(_array_file, {**_NON_EMPTY, "minLength": 1}, info=True)
+KeyOrPositive = _field(key_or_positive, {"anyOf": [_NON_EMPTY, _POSITIVE]})
 Vector = _field(lambda v: checks.readonly(floats(v, 3)), _array(3))
 Unit = _field(lambda v: checks.readonly(unit(v)), _array(3))
 Direction = _field(lambda v: checks.readonly(direction(v)), _array(3))

@@ -19,22 +19,24 @@ from typing import Annotated, Any, ClassVar
 import numpy as np
 from pydantic import (AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field,
                       PrivateAttr, ValidationError, ValidationInfo, model_validator)
-from pydantic.json_schema import GenerateJsonSchema
+from pydantic import PlainValidator
+from pydantic.json_schema import GenerateJsonSchema, WithJsonSchema
 
 from .. import checks, tolerances
 from ..contact.mesh import UNITS
-from ..frames import matrix_from_quaternion
+from ..frames import matrix_from_quaternion, nearest_rotation
 from . import bundled
 from .documents import read_document
 from ..errors import InputError, clip
-from .fields import (SUPPORTED_VERSION, Choice, Direction, Identifier, Invalid, Matrix,
-                     MeshFile, PadSize, Positive, Quaternion, QuaternionXYZW, Rectangle, Text,
-                     Unit, Vector, Version, describe, join, kind_of, listing, suggestion,
-                     Bounded, within)
+from .fields import (SUPPORTED_VERSION, ArrayFile, Choice, Direction, Identifier, Invalid,
+                     KeyOrPositive, Matrix, MeshFile, PadSize, Positive, Quaternion,
+                     QuaternionXYZW, Rectangle, Text, Unit, Vector, Version, describe, join,
+                     kind_of, listing, suggestion, Bounded, within)
 
 __all__ = [
     "PadSpec", "ContactSpec", "PoseSpec", "Candidate", "ObjectSpec", "ContactParams",
-    "InlineGripper", "PalmSpec", "FingerSpec", "GripperFile", "CandidateFile",
+    "InlineGripper", "PalmSpec", "FingerSpec", "GripperFile", "UrdfSpec", "UrdfFrame",
+    "gripper_model", "CandidateFile", "ArrayReference",
     "candidate_schema", "gripper_schema", "first_error", "defaults", "load_defaults",
     "PRESS_MODES", "GWS_NORMS", "SUPPORTED_VERSION",
 ]
@@ -172,9 +174,45 @@ class ContactSpec(Model):
         return self
 
 
+def rotation_deviations(r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(max |R^T R - I| entry, |det R - 1|)`` of each (..., 3, 3) matrix: how far from a
+    rotation."""
+    off = np.max(np.abs(np.swapaxes(r, -1, -2) @ r - np.eye(3)), axis=(-2, -1))
+    return off, np.abs(np.linalg.det(r) - 1.0)
+
+
 def rotation_deviation(r: np.ndarray) -> tuple[float, float]:
-    """``(max |R^T R - I| entry, |det R - 1|)`` of a (3, 3) matrix: how far from a rotation."""
-    return float(np.max(np.abs(r.T @ r - np.eye(3)))), abs(float(np.linalg.det(r)) - 1.0)
+    """``rotation_deviations`` of one (3, 3) matrix, as floats."""
+    off, det_off = rotation_deviations(r)
+    return float(off), float(det_off)
+
+
+def matrix_fault(m: np.ndarray) -> Invalid | None:
+    """Why a finite (4, 4) pose matrix is refused, or None: its last row is not ``0 0 0 1``
+    within ``ROTATION``, or its rotation part is further than ``ROTATION_PROJECT`` from a
+    rotation. The fault's ``at`` is below the matrix (``(3,)``: its last row)."""
+    if np.max(np.abs(m[3] - [0.0, 0.0, 0.0, 1.0])) > tolerances.ROTATION:
+        return Invalid(f"last row must be [0, 0, 0, 1], got {m[3].tolist()}", (3,))
+    off, det_off = rotation_deviation(m[:3, :3])
+    if off > tolerances.ROTATION_PROJECT:
+        return Invalid(f"rotation part must be orthonormal (max |R^T R - I| within "
+                       f"{tolerances.ROTATION_PROJECT:g}), got {off:.3g}")
+    if det_off > tolerances.ROTATION_PROJECT:
+        det = float(np.linalg.det(m[:3, :3]))
+        return Invalid(f"rotation part must have determinant +1, got {det:.6g}"
+                       + (" (a reflection)" if det < 0 else
+                          f" (|det R - 1| = {det_off:.3g}, beyond "
+                          f"{tolerances.ROTATION_PROJECT:g})"))
+    return None
+
+
+def projection_note(off: float, det_off: float, field: str = "pose.matrix") -> str | None:
+    """The warning of a rotation projected from ``rotation_deviation`` ``(off, det_off)``
+    beyond ``ROTATION``, naming ``field``; None within it."""
+    if max(off, det_off) <= tolerances.ROTATION:
+        return None
+    return (f"{field}: rotation part projected to the nearest rotation (max |R^T R - I| "
+            f"{off:.3g}; |det R - 1| {det_off:.3g}; silent within {tolerances.ROTATION:g})")
 
 
 def _grasp2obj(pose: "PoseSpec") -> np.ndarray:
@@ -183,21 +221,9 @@ def _grasp2obj(pose: "PoseSpec") -> np.ndarray:
     out = np.eye(4)
     if pose.matrix is not None:
         m = pose.matrix
-        if np.max(np.abs(m[3] - [0.0, 0.0, 0.0, 1.0])) > tolerances.ROTATION:
-            raise Invalid(f"last row must be [0, 0, 0, 1], got {m[3].tolist()}", ("matrix", 3))
-        r = m[:3, :3]
-        off, det_off = rotation_deviation(r)
-        if off > tolerances.ROTATION_PROJECT:
-            raise Invalid(f"rotation part must be orthonormal (max |R^T R - I| within "
-                          f"{tolerances.ROTATION_PROJECT:g}), got {off:.3g}", ("matrix",))
-        if det_off > tolerances.ROTATION_PROJECT:
-            det = float(np.linalg.det(r))
-            raise Invalid(f"rotation part must have determinant +1, got {det:.6g}"
-                          + (" (a reflection)" if det < 0 else
-                             f" (|det R - 1| = {det_off:.3g}, beyond "
-                             f"{tolerances.ROTATION_PROJECT:g})"), ("matrix",))
-        u, _, vt = np.linalg.svd(r)
-        out[:3, :3] = u @ vt
+        if (fault := matrix_fault(m)) is not None:
+            raise Invalid(fault.message, ("matrix", *fault.at))
+        out[:3, :3] = nearest_rotation(m[:3, :3])
         out[:3, 3] = m[:3, 3]
     else:
         out[:3, :3] = matrix_from_quaternion(pose.rotation)
@@ -212,11 +238,8 @@ def projection_warning(pose) -> str | None:
     """
     if not isinstance(pose, dict) or pose.get("matrix") is None:
         return None
-    off, det_off = rotation_deviation(np.array(pose["matrix"], dtype=np.float64)[:3, :3])
-    if max(off, det_off) <= tolerances.ROTATION:
-        return None
-    return (f"pose.matrix: rotation part projected to the nearest rotation (max |R^T R - I| "
-            f"{off:.3g}; |det R - 1| {det_off:.3g}; silent within {tolerances.ROTATION:g})")
+    return projection_note(*rotation_deviation(
+        np.array(pose["matrix"], dtype=np.float64)[:3, :3]))
 
 
 #: The keys that give a pose's rotation; exactly one of them.
@@ -283,13 +306,16 @@ class Candidate(Model):
         None, description="explicit pads, one per finger")
     pose: Pose | None = Field(None, description="the gripper's pose (a gripper with fingers)")
     width: Positive | None = Field(None, description="opening the fingers close from, m; "
-                                                     "with pose only")
+                                                     "with pose only; default: the "
+                                                     "gripper's default_width")
     gravity_direction: Unit | None = Field(
         None, description="a known unit gravity direction, object frame: adds max_weight")
 
+    # a pose's width may be left to its gripper's default_width: a rule of the gripper, a
+    # file the schema of this one cannot see (input.candidates.fit checks it)
     rules: ClassVar[dict] = {"oneOf": [
         {"allOf": [_present("contacts"), _absent("pose"), _absent("width")]},
-        {"allOf": [_present("pose"), _present("width"), _absent("contacts")]}]}
+        {"allOf": [_present("pose"), _absent("contacts")]}]}
 
     @classmethod
     def _form(cls, value):
@@ -301,9 +327,6 @@ class Candidate(Model):
         if has_contacts and value.get("width") is not None:
             raise Invalid("applies to pose candidates only; explicit contacts have no width",
                           ("width",))
-        if has_pose and value.get("width") is None:
-            raise Invalid("missing required key 'width' (a pose needs the opening width, "
-                          "metres)")
         return value
 
     _warnings: tuple = PrivateAttr(())
@@ -327,17 +350,60 @@ class Candidate(Model):
         return self._warnings
 
 
-class ObjectSpec(Model):
-    """The object: its mesh (the object frame is the mesh frame) and mass."""
+class ArrayReference(Model):
+    """``candidates`` as a reference to an array file (docs/input.md, "candidates: {file}"):
+    pose candidates, one a row, read as they are scored."""
 
+    file: ArrayFile = Field(description="the array file (.npz, .npy, .h5), relative to this "
+                                        "file; numeric arrays only, never unpickled")
+    transforms: Text | None = Field(None, description="key of the (N, 4, 4) grasp2obj poses, "
+                                                      "m (an .npz name, an .h5 dataset path); "
+                                                      "not for .npy, which holds them alone")
+    widths: KeyOrPositive | None = Field(None, description="key of the (N,) widths, m, or one "
+                                                           "width for every row; default: "
+                                                           "the gripper's default_width")
+    ids: Text | None = Field(None, description="key of the (N,) ids; default: the row index "
+                                               "(0, 1, ...)")
+    frame: Pose | None = Field(None, description="the pose of the arrays' frame in the object "
+                                                 "frame (e.g. a camera's), applied to every "
+                                                 "row; default: the object frame")
+
+
+def _candidates(value: Any, info: ValidationInfo) -> Any:
+    """A list of candidates, or a reference to an array file, named in its own terms."""
+    if isinstance(value, dict) and "file" in value:
+        return ArrayReference.model_validate(value, context=info.context)
+    if not isinstance(value, list):
+        raise Invalid(f"expected a list of candidates, or a reference to an array file "
+                      f"{{file: ..., transforms: ...}}; got {describe(value)}")
+    return value
+
+
+class ObjectSpec(Model):
+    """The object: its name, its mesh (the object frame is the mesh frame, scaled) and mass."""
+
+    name: Text | None = Field(None, description="the name its records carry (object); "
+                                                "default: the mesh file's stem")
     mesh: MeshFile = Field(description="mesh file (STL, OBJ, PLY, OFF, GLB...), relative to "
                                        "this file; read as an absolute path")
     units: Units = Field("m", description="units of the mesh file's coordinates (scales the "
                                           "mesh alone)")
+    scale: Bounded("scale") = Field(1.0, description="factor the mesh is multiplied by, after "
+                                                     "units (a data set's scale)")
     mass: Bounded("mass") = Field(description="kg")
     center_of_mass: Vector | None = Field(
         None, description="object frame, m; default: the mesh's volume centroid (watertight) "
                           "or its area centroid, with a warning")
+
+    @model_validator(mode="after")
+    def _named(self):
+        # declared once: a nameless object is its mesh's, for every record of the file
+        return self if self.name is not None else self.model_copy(update={"name": self.mesh.stem})
+
+    @property
+    def metres(self) -> float:
+        """What a mesh coordinate is multiplied by to be in metres (``units`` and ``scale``)."""
+        return UNITS[self.units] * self.scale
 
 
 def _default(key: str, section: str | None = "contact"):
@@ -438,6 +504,58 @@ class GripperFile(Model):
         Field(description="one or more; each closes along its own direction")
 
 
+def _urdf_file(value, info: ValidationInfo) -> Path:
+    from .fields import readable_file
+
+    return readable_file(value, (info.context or {}).get("base_dir") or Path.cwd(), "URDF file")
+
+
+class UrdfFrame(Model):
+    """The candidate frame in the URDF's base link frame."""
+
+    position: Vector = Field((0.0, 0.0, 0.0), description="origin, m")
+    quaternion: Quaternion = Field((1.0, 0.0, 0.0, 0.0), description="orientation (w, x, y, z)")
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """(4, 4) candidate frame in the base link frame."""
+        out = np.eye(4)
+        out[:3, :3] = matrix_from_quaternion(self.quaternion)
+        out[:3, 3] = self.position
+        return out
+
+
+class UrdfSpec(Model):
+    """A gripper from a URDF (docs/input.md, "URDF grippers"): its actuated joint and finger
+    links; pads, opening and collision geometry come from the URDF."""
+
+    document: ClassVar[str] = "gripper file"
+
+    version: Version = Field(None, description="file format version (a gripper file)")
+    name: Text | None = Field(None, description="default: the URDF robot's name")
+    urdf: Annotated[Any, PlainValidator(_urdf_file),
+                    WithJsonSchema({"type": "string", "pattern": r"\S"})] = Field(
+        description="URDF file, relative to the file that names it")
+    joint: Text = Field(description="the actuated joint (prismatic or revolute); mimic "
+                                    "joints follow it")
+    fingers: Annotated[tuple[Text, ...], Field(min_length=2), _non_empty("finger links")] = \
+        Field(description="the finger links, two or more")
+    frame: UrdfFrame | None = Field(None, description="the candidate frame in the base "
+                                                      "link's frame; default: the base link's")
+
+    _max_width: float | None = PrivateAttr(None)
+
+    @property
+    def frame_matrix(self) -> np.ndarray:
+        """(4, 4) candidate frame in the base link frame."""
+        return np.eye(4) if self.frame is None else self.frame.matrix
+
+    @property
+    def max_width(self) -> float | None:
+        """The opening at the joint's open limit, m (set when the URDF is read)."""
+        return self._max_width
+
+
 def _gripper(value: Any, info: ValidationInfo) -> Any:
     """The form of ``gripper`` that applies, so that a fault is named in its terms."""
     if value is None or isinstance(value, str):
@@ -447,8 +565,12 @@ def _gripper(value: Any, info: ValidationInfo) -> Any:
     if not isinstance(value, dict):
         raise Invalid(f"expected a bundled gripper name, a path to a gripper file or a "
                       f"mapping {{pad: ...}}; got {describe(value)}")
-    model = GripperFile if "fingers" in value else InlineGripper
-    return model.model_validate(value, context=info.context)
+    return gripper_model(value).model_validate(value, context=info.context)
+
+
+def gripper_model(value: dict):
+    """The model of a gripper mapping: URDF, gripper file, or the inline ``{pad: ...}``."""
+    return UrdfSpec if "urdf" in value else GripperFile if "fingers" in value else InlineGripper
 
 
 class CandidateFile(Model):
@@ -459,17 +581,15 @@ class CandidateFile(Model):
 
     version: Version = Field(description="file format version")
     object: ObjectSpec
-    gripper: Annotated[str | InlineGripper | GripperFile | None, BeforeValidator(_gripper)] = \
+    # UrdfSpec before GripperFile: the key tree (--set) of `fingers` is the gripper file's
+    gripper: Annotated[str | InlineGripper | UrdfSpec | GripperFile | None,
+                       BeforeValidator(_gripper)] = \
         Field(None, description="a bundled gripper's name, a path to a gripper file, a "
-                                "gripper written inline, or {pad: ...}")
+                                "gripper written inline, a URDF gripper, or {pad: ...}")
     contact: ContactParams | None = Field(None, description="defaults: data/defaults.yaml")
     gravity: Bounded("gravity") = Field(_default("gravity", None), description="m/s^2")
-    candidates: Annotated[list[Candidate], BeforeValidator(
-        lambda v: v if isinstance(v, list) else _not_a_list(v))]
-
-
-def _not_a_list(value):
-    raise Invalid(f"expected a list of candidates, got {describe(value)}")
+    candidates: Annotated[list[Candidate] | ArrayReference, BeforeValidator(_candidates)] = \
+        Field(description="the grasps to score: a list, or a reference to an array file")
 
 
 def load_defaults(path: Path | str | None = None) -> dict:
@@ -569,6 +689,12 @@ def candidate_schema() -> dict:
 
 
 def gripper_schema() -> dict:
-    """JSON Schema (draft 2020-12) of a gripper file, version 1."""
-    return _schema(GripperFile, "gripper", f"softgrasp gripper file, version "
-                                           f"{SUPPORTED_VERSION}")
+    """JSON Schema (draft 2020-12) of a gripper file, version 1: fingers of its own, or a
+    URDF's."""
+    from pydantic import TypeAdapter
+
+    body = TypeAdapter(GripperFile | UrdfSpec).json_schema(schema_generator=_Schema)
+    body["oneOf"] = body.pop("anyOf")  # a URDF gripper has `urdf`, which a gripper file has not
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema",
+            "$id": f"https://softgrasp.invalid/schema/gripper-v{SUPPORTED_VERSION}.json",
+            "title": f"softgrasp gripper file, version {SUPPORTED_VERSION}", **body}
