@@ -7,7 +7,7 @@ direction), ``records`` (output records), tied together by ``pipeline``.
 
 __version__ = "0.1.0"
 
-__all__ = ["score", "score_candidate", "__version__"]
+__all__ = ["score", "score_candidate", "score_grasps", "__version__"]
 
 
 def __getattr__(name):
@@ -16,4 +16,8 @@ def __getattr__(name):
         from . import pipeline
 
         return getattr(pipeline, name)
+    if name == "score_grasps":
+        from .api import score_grasps
+
+        return score_grasps
     raise AttributeError(f"module 'softgrasp_cli' has no attribute {name!r}")
