@@ -264,6 +264,13 @@ def test_an_array_file_named_as_a_candidate_file_points_to_the_reference(folder)
                                     "file: name it from a candidate file's 'candidates: {file:")
 
 
+@pytest.mark.parametrize("name", ["missing.h5", "missing.npz"])
+def test_a_missing_array_file_is_said_missing_not_an_array_file(folder, name):
+    result = invoke("score", name)
+    assert result.exit_code == 2
+    assert result.stderr.strip() == f"softgrasp: error: {name}: file not found"
+
+
 # --------------------------------------------------------------------------------------
 # Memory: a bound, not a time
 

@@ -399,7 +399,7 @@ def load_job(path_or_dash, overrides: Iterable[str] = (), stdin=None, *,
         data = document
     elif is_acronym(source):
         data = acronym_mapping(source, mesh_root)
-    elif source != STDIN_NAME and source.suffix.lower() in ARRAY_SUFFIXES:
+    elif source != STDIN_NAME and source.suffix.lower() in ARRAY_SUFFIXES and source.is_file():
         raise InputError(str(source), None, None,
                          "an array file, not a candidate file: name it from a candidate "
                          "file's 'candidates: {file: ...}' with the object and gripper it is "
