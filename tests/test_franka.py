@@ -1,6 +1,6 @@
 """The bundled franka-panda gripper against the Franka hand's own description.
 
-The facts come from the hand's README and URDF (``../shared/grippers/franka_hand/``, the
+The facts come from the hand's README and URDF (``meshes/grippers/franka_hand/``, the
 numbers restated here): the rubber tips' inner faces are 17.5 x 18.5 mm (x by z of
 ``panda_hand``), centred 0.10365 m ahead of the base, and the bundled frame is ``panda_hand``
 turned 90 degrees about z, so the fingers close along x and the pads of an opening ``w`` are
@@ -28,7 +28,7 @@ from softgrasp_cli.pipeline import MeshCache
 from test_gripper import mean_distance_in_rectangle
 
 ROOT = Path(__file__).resolve().parents[1]
-HAND = ROOT.parent / "shared" / "grippers" / "franka_hand"
+HAND = ROOT / "meshes" / "grippers" / "franka_hand"
 BOTTLE = ROOT / "meshes" / "objects" / "ycb_006_mustard_bottle.ply"
 
 TIP = (0.0175, 0.0185)  # m, the rubber tip's inner face: across the fingers' plane, along z

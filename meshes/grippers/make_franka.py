@@ -4,7 +4,8 @@ reproducible build, numpy + trimesh only (package data, softgrasp_cli/data/frank
     python meshes/grippers/make_franka.py [FRANKA_HAND_DIR]
 
 FRANKA_HAND_DIR holds franka_hand.urdf, meshes/hand_collision.stl and LICENSE (default:
-../shared/grippers/franka_hand beside the checkout). Each finger link's four collision
+meshes/grippers/franka_hand/, the hand's description as published, with its
+attribution). Each finger link's four collision
 boxes (screw mount, carriage sledge, diagonal finger, rubber tip) become one triangle soup
 in the finger frame of docs/CONVENTIONS.md ("Gripper frame"): origin at the centre of the
 rubber tip's inner face (the pad, 17.5 x 18.5 mm), +z its outward normal (the pressing
@@ -95,4 +96,4 @@ def main(source: Path) -> None:
 
 
 if __name__ == "__main__":
-    main(Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT.parent / "shared" / "grippers" / "franka_hand")
+    main(Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT / "meshes" / "grippers" / "franka_hand")
