@@ -504,7 +504,7 @@ def _pool_records(jobs, scenes, compare, todo, total: int, workers) -> Iterator[
 
 
 def score(paths: Iterable, overrides: Iterable[str] = (), workers: int = 1,
-          compare: Comparisons = Comparisons(), *, mesh_root=None) -> Iterator[GraspRecord]:
+          compare: Comparisons = Comparisons(), *, mesh_root=None, client=None) -> Iterator[GraspRecord]:
     """Score candidate files: the Python entry point behind ``softgrasp score``.
 
     Parameters
@@ -519,8 +519,16 @@ def score(paths: Iterable, overrides: Iterable[str] = (), workers: int = 1,
         Classical measures to add to each record.
     mesh_root : str or Path, optional
         The data set root of ACRONYM files' meshes.
+    client : distributed.Client, optional
+        Score on the workers of a Dask cluster instead of ``workers`` processes here
+        (``cluster``); the records are the same.
     """
+    overrides = tuple(overrides)
     jobs, scenes = prepare(paths, overrides, compare, mesh_root=mesh_root)
+    if client is not None:
+        from .cluster import load
+        yield from load().records(jobs, client, compare=compare, overrides=overrides, mesh_root=mesh_root)
+        return
     yield from score_jobs(jobs, workers, scenes=scenes, compare=compare)
 
 

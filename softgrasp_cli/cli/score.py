@@ -8,14 +8,16 @@ import hashlib
 import logging
 import os
 import sys
+import time
 import warnings
 
 import click
 
 from .. import __version__
+from .. import cluster as cluster_package
 from ..errors import OutputError, WorkerLost
 from ..input.documents import STDIN_NAME
-from ..output import writers
+from ..output import partition, patches, writers
 from ..output.records import Status
 from ..pipeline import Comparisons, prepare, score_jobs
 from . import options
@@ -27,15 +29,22 @@ log = logging.getLogger(__name__)
 @click.command()
 @options.files
 @click.option("-o", "--output", default="-", show_default=True, type=click.Path(allow_dash=True),
-              help=f"Output file; the format follows its suffix ({', '.join(writers.SUFFIXES)}). '-' is stdout.")
+              help=f"Output file; the format follows its suffix ({', '.join(writers.SUFFIXES)}). '-' is stdout. "
+                   f"DIR/ writes a file per object and an index.")
 @click.option("--format", "fmt", type=click.Choice(list(writers.FORMATS)),
               help="Output format (default: from the suffix of -o, else csv; parquet to a pipe or '-' needs it).")
 @options.overrides
 @options.mesh_root
 @click.option("-w", "--workers", default=1, show_default=True, type=click.IntRange(min=1),
               help="Worker processes; the output is the same for any number.")
+@click.option("--cluster", metavar="ADDRESS",
+              help="Score on a Dask cluster: a scheduler's address (tcp://host:8786) or local[:N] "
+                   "(N worker processes here, default the cores); the output is the same. Not with --workers.")
 @click.option("--resume", is_flag=True,
-              help="Continue an interrupted JSON Lines run (-o FILE.jsonl) with the same settings: score only ids not yet in it.")
+              help="Continue an interrupted JSON Lines run (-o FILE.jsonl) with the same settings: score only ids not yet in it. "
+                   "With -o DIR/: skip the finished objects.")
+@click.option("--patches", "patches_path", type=click.Path(dir_okay=False), metavar="FILE.jsonl",
+              help="Also write each finger's contact faces (ids, areas, pressures), a JSON line per candidate.")
 @click.option("--overwrite", is_flag=True,
               help="Replace an existing output file (a pipe or a device is written into without it).")
 @click.option("--fail-on", "fail_on", multiple=True, type=click.Choice(["unstable", "error"]),
@@ -53,7 +62,7 @@ log = logging.getLogger(__name__)
 @click.option("--torque-length", type=options.PositiveLength(),
               help="Torque scale (m) of --compare ferrari-canny [default: the object's largest radius about its centre of mass].")
 @click.pass_context
-def score(ctx, files, output, fmt, overrides, mesh_root, workers, resume, overwrite, fail_on,
+def score(ctx, files, output, fmt, overrides, mesh_root, workers, cluster, resume, patches_path, overwrite, fail_on,
           progress, quiet, compare, edges, soft_samples, torque_length) -> None:
     """Score every candidate of FILES (YAML or JSON candidate files, ACRONYM .h5 files,
     quoted glob patterns, manifests; '-' reads stdin).
@@ -75,13 +84,20 @@ def score(ctx, files, output, fmt, overrides, mesh_root, workers, resume, overwr
       softgrasp score batch.yaml --fail-on unstable > /dev/null || echo "some grasp slips"
       softgrasp score batch.yaml --format jsonl | jq -r '.reason_code // empty' | sort | uniq -c
     """
-    fmt = _format(output, fmt)
-    target = writers.output_target(output)  # an unusable -o fails before any work
-    if resume and (target.kind != "file" or fmt != "jsonl"):
-        raise click.BadParameter("--resume continues a JSON Lines file: give -o FILE.jsonl", param_hint="--resume")
+    directory = partition.is_directory(output)  # -o DIR/: a file per object
+    fmt = (fmt or partition.DEFAULT_FORMAT) if directory else _format(output, fmt)
+    if cluster is not None and ctx.get_parameter_source("workers") is not click.core.ParameterSource.DEFAULT:
+        raise click.UsageError("--cluster and --workers exclude each other: a cluster's workers are its own")
+    engine = cluster_package.load() if cluster is not None else None  # no Dask: exit 2 before any work
+    target = _target(output, directory)  # an unusable -o fails before any work
+    if resume and not directory and (target.kind != "file" or fmt != "jsonl"):
+        raise click.BadParameter("--resume continues a JSON Lines file or a folder: give -o FILE.jsonl or -o DIR/",
+                                 param_hint="--resume")
+    if patches_path is not None and resume:
+        raise click.BadParameter("--patches is written whole: not with --resume", param_hint="--patches")
     # one run per output file, from before its first byte is read until the run ends
     ctx.with_resource(writers.lock_output(target))
-    target = writers.output_target(output)  # as it is now that no other run writes it
+    target = _target(output, directory)  # as it is now that no other run writes it
     if target.exists and not (resume or overwrite):  # pipes and devices replace nothing
         raise click.UsageError(f"{target.name} already exists. Use --overwrite to replace it, or --resume to continue it.")
     comparisons = Comparisons(linearised="linearised" in compare, ferrari_canny="ferrari-canny" in compare,
@@ -100,38 +116,87 @@ def score(ctx, files, output, fmt, overrides, mesh_root, workers, resume, overwr
             log.warning("%s: %s", job.source, warning)
     total = sum(len(job.candidates) for job in jobs)
     settings = _settings(jobs, overrides, comparisons)
-    done, failed = _already_written(target, jobs, settings) if resume and target.exists else (0, set())
-    if target.kind == "file" and fmt == "jsonl":  # what a later --resume must match
+    done, failed = _already_written(target, jobs, settings) if resume and target.exists and not directory else (0, set())
+    if target.kind == "file" and fmt == "jsonl" and not directory:  # what a later --resume must match
         writers.write_settings(target, settings)
     n_fingers = max((_finger_count(job) for job in jobs), default=0)
     labels = tuple(dict.fromkeys(name for job in jobs for name in job.label_names))
+    if directory:  # finished objects are skipped whole: only the others' jobs are scored
+        part = partition.Partition(target, jobs, fmt, lambda group: _object_settings(settings, group),
+                                   n_fingers=n_fingers, labels=labels)
+        if overwrite:
+            part.clear()
+        elif resume:
+            failed = part.resume(_differences, fail_on=bool(fail_on))
+        else:
+            part.refuse_existing()
+        jobs, scenes = part.todo(scenes)
+        total = sum(len(job.candidates) for job in jobs)
+        log.info("%s: %d objects finished already, %d to score", part.name(), len(part.finished),
+                 len(part.files) - len(part.finished))
     show = progress if progress is not None else sys.stderr.isatty()
     if quiet or ctx.find_root().params.get("quiet"):
         show = False
 
+    if engine is not None:  # connected before the output is opened: a bad address costs no file
+        client = ctx.with_resource(engine.connect(cluster))
+        stream = engine.records(jobs, client, skip=done, compare=comparisons, overrides=overrides,
+                                mesh_root=mesh_root, digests={i["path"]: i["sha256"] for i in settings["inputs"]})
+    else:
+        stream = score_jobs(jobs, workers=workers, skip=done, scenes=scenes, compare=comparisons)
+    # a cluster job's log file shows its progress; a terminal has the bar
+    silent = quiet or ctx.find_root().params.get("quiet")
+    ticker = _Ticker(total - done) if engine is not None and not show and not silent else None
     try:
-        with writers.open_writer(output, fmt, n_fingers=n_fingers, append=resume, labels=labels) as writer:
+        with (part.writer() if directory else
+              writers.open_writer(output, fmt, n_fingers=n_fingers, append=resume, labels=labels)) as writer:
             # closed on the way out of the block, so that no worker outlives an interrupt
-            with contextlib.closing(score_jobs(jobs, workers=workers, skip=done, scenes=scenes,
-                                               compare=comparisons)) as records, \
+            with contextlib.closing(stream) as records, patches.open_patches(
+                    patches_path, patches.contacts(jobs, scenes, done) if patches_path else None) as patch_out, \
                  click.progressbar(length=total - done, label="scoring", file=sys.stderr,
                                    hidden=not show) as bar:
                 for record in records:
                     writer.write(record)
+                    patch_out.write(record)
                     bar.update(1)
+                    if ticker is not None:
+                        ticker.update(1)
                     if record.status is Status.ERROR:
                         failed.add("error")
                     if not record.stable:
                         failed.add("unstable")
     except WorkerLost as exc:
-        raise WorkerLost(exc.lost, exc.remaining, _after_lost_worker(target, fmt)) from None
+        raise WorkerLost(exc.lost, exc.remaining, _after_lost_worker(target, fmt, directory)) from None
     log.info("wrote %d records to %s (%d already there)", total - done, writer.name, done)
     if failed & set(fail_on):
         raise ConditionMet()
 
 
-def _after_lost_worker(target, fmt) -> str:
+#: Seconds between the progress lines of a cluster run whose stderr is not a terminal.
+PROGRESS_INTERVAL = 10.0
+
+
+class _Ticker:
+    """``scored N of M candidates (X/s)`` on the log every ``PROGRESS_INTERVAL`` seconds."""
+
+    def __init__(self, total: int, clock=time.monotonic):
+        self.total, self.clock, self.done = total, clock, 0
+        self.start = self.last = clock()
+
+    def update(self, n: int) -> None:
+        self.done += n
+        now = self.clock()
+        if now - self.last >= PROGRESS_INTERVAL or self.done == self.total:
+            self.last = now
+            rate = self.done / max(now - self.start, 1e-9)
+            click.echo(f"softgrasp: scored {self.done} of {self.total} candidates ({rate:.1f}/s)", err=True)
+
+
+def _after_lost_worker(target, fmt, directory=False) -> str:
     """What a run stopped by a dead worker leaves, and how to go on."""
+    if directory:
+        return (f"every object finished before them is in {target.path.parent} ({partition.INDEX}): "
+                f"--resume scores the rest")
     if target.kind != "file":
         return "every record before them was written"
     if fmt == "jsonl":
@@ -169,7 +234,7 @@ def _settings(jobs, overrides, comparisons) -> dict:
     (candidate files, meshes, gripper files; standard input has no content to hash)."""
     inputs, seen = {}, set()
     for job in jobs:
-        for path in (job.source, *job.files, job.object.mesh, job.gripper.path):
+        for path in _inputs(job):
             # an ACRONYM file is its own array file: each file's content is hashed once
             if path is not None and os.path.abspath(str(path)) not in seen:
                 seen.add(os.path.abspath(str(path)))
@@ -177,6 +242,11 @@ def _settings(jobs, overrides, comparisons) -> dict:
     return {"softgrasp": __version__, "overrides": list(overrides),
             "compare": dataclasses.asdict(comparisons),
             "inputs": [{"path": p, "sha256": h} for p, h in inputs.items()]}
+
+
+def _inputs(job) -> tuple:
+    """The files a job's records depend on (None where there is none)."""
+    return (job.source, *job.files, job.object.mesh, job.gripper.path)
 
 
 def _sha256(path) -> str | None:
@@ -199,6 +269,14 @@ def _check_settings(target, settings: dict) -> None:
         log.warning("%s: no settings file (%s): only the ids are checked", target.name,
                     writers.settings_path(target).name)
         return
+    differences = _differences(before, settings)
+    if differences:
+        raise OutputError(f"cannot --resume: {target.name} was written with other settings: "
+                          f"{'; '.join(differences)}. Resume with the same ones, or start again with --overwrite")
+
+
+def _differences(before: dict, settings: dict) -> list:
+    """What differs between the settings a file was written with and ``settings``."""
     differences = []
     for key, what in (("softgrasp", "softgrasp version"), ("overrides", "--set"), ("compare", "--compare options")):
         if before.get(key) != settings[key]:
@@ -209,9 +287,22 @@ def _check_settings(target, settings: dict) -> None:
         differences.append(f"input files (was {len(old)}, now {len(new)})")
     else:
         differences.extend(f"content of {path}" for (_, was), (path, now) in zip(old, new) if was != now)
-    if differences:
-        raise OutputError(f"cannot --resume: {target.name} was written with other settings: "
-                          f"{'; '.join(differences)}. Resume with the same ones, or start again with --overwrite")
+    return differences
+
+
+def _object_settings(settings: dict, jobs) -> dict:
+    """``settings`` (``_settings`` of the run) with the inputs of ``jobs`` only: one object's,
+    for its entry in a partitioned output's index."""
+    mine = {os.path.abspath(str(path)) for job in jobs
+            for path in _inputs(job) if path is not None}
+    # by path: an object's entry does not depend on the files of the others before it
+    inputs = sorted((i for i in settings["inputs"] if os.path.abspath(i["path"]) in mine), key=lambda i: i["path"])
+    return {**settings, "inputs": inputs}
+
+
+def _target(output, directory: bool):
+    """The output's target: a partitioned output's index, or the file (or stream) itself."""
+    return partition.index_target(output) if directory else writers.output_target(output)
 
 
 def _format(output, fmt):

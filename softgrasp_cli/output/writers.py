@@ -47,7 +47,7 @@ __all__ = ["FORMATS", "SUFFIXES", "CSV_COLUMNS", "FINGER_COLUMNS", "to_jsonable"
            "flat_values", "csv_row", "format_from_path", "Target", "output_target", "open_writer",
            "RecordWriter", "OutputLock", "lock_output", "lock_path", "read_jsonl_ids",
            "read_jsonl_id_list", "read_jsonl_records", "settings_path", "write_settings",
-           "read_settings"]
+           "read_settings", "AtomicFile", "CsvRows", "signals_deferred", "truncate_partial_line"]
 
 #: Output formats and the file suffixes that select them.
 FORMATS = {"csv": (".csv",), "json": (".json",), "jsonl": (".jsonl", ".ndjson"),
@@ -339,7 +339,7 @@ def csv_cell(value) -> str:
     return text_cell(str(value))
 
 
-class _CsvRows:
+class CsvRows:
     """RFC 4180 rows ending in ``\\n``. The csv module quotes a cell holding a character of
     the line terminator only, so a lone ``\\r`` would go out bare and a reader would end
     the row there: a row with one is written with every cell quoted."""
@@ -489,7 +489,8 @@ def output_target(path_or_dash) -> Target:
     if stat.S_ISFIFO(mode) or stat.S_ISCHR(mode):
         return Target("stream", path)
     if stat.S_ISDIR(mode):
-        raise OutputError(f"{path}: is a folder; name a file in it")
+        raise OutputError(f"{path}: is a folder; name a file in it, or write {path}/ for a "
+                          f"file per object")
     if not stat.S_ISREG(mode):
         raise OutputError(f"{path}: not a regular file, a named pipe or a character device")
     if _through_descriptor(str(path)):
@@ -498,7 +499,7 @@ def output_target(path_or_dash) -> Target:
 
 
 @contextlib.contextmanager
-def _signals_deferred():
+def signals_deferred():
     """Hold SIGINT and SIGTERM until the block ends, then act on them as before.
 
     Creating, renaming and removing the temporary file each take several steps; a signal
@@ -520,7 +521,7 @@ def _signals_deferred():
             signal.raise_signal(number)
 
 
-#: Temporary files of ``_AtomicFile`` neither committed nor discarded yet, by path.
+#: Temporary files of ``AtomicFile`` neither committed nor discarded yet, by path.
 _LIVE: dict = {}
 
 
@@ -531,7 +532,7 @@ def discard_temporaries() -> None:
         atomic.discard()
 
 
-class _AtomicFile:
+class AtomicFile:
     """A text (or ``binary``) file written under a temporary name in the target's folder and
     renamed over the target on ``commit``; ``discard`` removes it. A signal (Ctrl-C,
     SIGTERM) during either step is acted on once the step is done, and the file is listed in
@@ -541,7 +542,7 @@ class _AtomicFile:
         self.target = target
         self.name = name
         folder = target.parent
-        with _signals_deferred():
+        with signals_deferred():
             while True:
                 tmp = folder / f".{target.name}.{secrets.token_hex(6)}.tmp"
                 try:  # 0o666 & ~umask, like an ordinary new file
@@ -559,7 +560,7 @@ class _AtomicFile:
 
     def commit(self) -> None:
         try:
-            with _signals_deferred():
+            with signals_deferred():
                 try:
                     self.file.flush()
                     os.fsync(self.file.fileno())
@@ -583,7 +584,7 @@ class _AtomicFile:
             os.close(dir_fd)
 
     def discard(self) -> None:
-        with _signals_deferred():
+        with signals_deferred():
             try:
                 self.file.close()
             finally:
@@ -594,7 +595,7 @@ class _AtomicFile:
                 _LIVE.pop(self.tmp, None)
 
 
-def _truncate_partial_line(path: Path) -> None:
+def truncate_partial_line(path: Path) -> None:
     """Cut a JSON Lines file after its last newline (drop a line cut short by a kill)."""
     with open(path, "rb+") as f:
         size = f.seek(0, os.SEEK_END)
@@ -625,7 +626,7 @@ class RecordWriter:
     target left as it was.
     """
 
-    def __init__(self, fmt: str, stream, *, atomic: _AtomicFile | None = None,
+    def __init__(self, fmt: str, stream, *, atomic: AtomicFile | None = None,
                  own_stream: bool = False, n_fingers: int | None = None, labels=(),
                  flush_each: bool = False, name: str = STDOUT):
         self.format = fmt
@@ -655,7 +656,7 @@ class RecordWriter:
         self._n_fingers, self._labels = n_fingers, labels
         with self._writing():
             if self.format == "csv":
-                self._csv = _CsvRows(self._stream)
+                self._csv = CsvRows(self._stream)
                 self._csv.writerow(csv_header(n_fingers, labels))
             else:
                 from . import parquet  # pyarrow is loaded only for a Parquet output
@@ -772,7 +773,8 @@ class RecordWriter:
 
 
 def open_writer(path_or_dash, fmt: str | None = None, *, n_fingers: int | None = None,
-                labels=(), append: bool = False, stdout=None) -> RecordWriter:
+                labels=(), append: bool = False, whole: bool = False,
+                stdout=None) -> RecordWriter:
     """Open a record writer.
 
     Parameters
@@ -792,6 +794,9 @@ def open_writer(path_or_dash, fmt: str | None = None, *, n_fingers: int | None =
     append : bool
         JSON Lines to a file only: continue an existing file (``--resume``); a last line cut
         short is dropped first.
+    whole : bool
+        JSON Lines to a file too is written whole, as the other formats (a temporary file
+        renamed into place on close): a partitioned output's object files.
     stdout : stream, optional
         Used for ``-``; default ``sys.stdout``. Parquet goes to its ``buffer`` when it has
         one (else it must be binary), never to a terminal.
@@ -826,8 +831,8 @@ def open_writer(path_or_dash, fmt: str | None = None, *, n_fingers: int | None =
             stream = _binary(stream, target.name)
         return RecordWriter(fmt, stream, n_fingers=n_fingers, labels=labels,
                             flush_each=fmt == "jsonl")
-    if target.kind == "file" and fmt != "jsonl":
-        atomic = _AtomicFile(target.real, target.name, binary=binary)
+    if target.kind == "file" and (fmt != "jsonl" or whole):
+        atomic = AtomicFile(target.real, target.name, binary=binary)
         try:
             return RecordWriter(fmt, atomic.file, atomic=atomic, n_fingers=n_fingers,
                                 labels=labels, name=target.name)
@@ -840,7 +845,7 @@ def open_writer(path_or_dash, fmt: str | None = None, *, n_fingers: int | None =
     mode = "a" if append or target.kind == "stream" else "w"
     try:
         if append and target.exists:
-            _truncate_partial_line(where)
+            truncate_partial_line(where)
         stream = (open(where, mode + "b") if binary
                   else open(where, mode, encoding="utf-8", newline=""))
     except OSError as exc:
@@ -1044,7 +1049,7 @@ def write_settings(target: Target, settings: dict) -> None:
         The sidecar cannot be written.
     """
     path = settings_path(target)
-    atomic = _AtomicFile(path, str(path))
+    atomic = AtomicFile(path, str(path))
     try:
         json.dump(to_jsonable(settings), atomic.file, indent=2, allow_nan=False)
         atomic.file.write("\n")
