@@ -20,8 +20,10 @@ from .. import __version__
 from ..errors import SoftgraspError, WorkerLost
 from ..output import writers
 from .options import ConditionMet
+from .render import render
 from .score import score
 from .summary import summary
+from .sweep import sweep
 from .validate import schema, validate
 
 
@@ -160,3 +162,5 @@ cli.add_command(score)
 cli.add_command(validate)
 cli.add_command(schema)
 cli.add_command(summary)
+cli.add_command(render)
+cli.add_command(sweep)

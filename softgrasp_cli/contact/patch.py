@@ -23,6 +23,11 @@ from .mesh import PreparedMesh
 from .placement import Projected
 
 
+#: Faces whose vertices reach this far (m) beyond the press band still belong to the cluster:
+#: a flat face at the first-touch plane has its vertices there only to rounding.
+CLUSTER_SLACK = 1e-9
+
+
 @dataclass(frozen=True, slots=True)
 class Patch:
     """The contact patch of one soft pad pressed into the object.
@@ -45,6 +50,14 @@ class Patch:
         Object faces that contributed to the patch.
     n_regions : int
         Separate connected regions pressed by the pad.
+    pieces : ContactPieces or None
+        The contact area itself, as the convex pieces where ``u > 0``; None without contact.
+    origin : (3,) float or None
+        The point ``o`` of the pad's centre line the pad coordinates are taken about, m.
+    frame : (3, 3) float or None
+        Rows ``n, t1, t2`` of the pad frame.
+    pad : PadShape or None
+        The pad's flat area in ``(t1, t2)``.
     """
 
     contact_area: float
@@ -55,10 +68,89 @@ class Patch:
     touch: float
     n_faces: int
     n_regions: int
+    pieces: ContactPieces | None = None
+    origin: np.ndarray | None = None
+    frame: np.ndarray | None = None
+    pad: pads.PadShape | None = None
 
     @property
     def in_contact(self) -> bool:
         return self.contact_area > 0.0
+
+    @property
+    def faces(self) -> np.ndarray:
+        """Sorted ids of the object faces in contact."""
+        return np.zeros(0, dtype=np.int64) if self.pieces is None else np.unique(self.pieces.faces)
+
+
+@dataclass(frozen=True, slots=True)
+class ContactPieces:
+    """The contact area of a patch: convex pieces in the pad plane, each on one object face.
+
+    Attributes
+    ----------
+    polygons : (N, C, 2) float
+        Padded pieces (``polygon`` form) in pad coordinates ``(x, y)``, m.
+    counts : (N,) int
+        Vertices of each piece.
+    faces : (N,) int
+        The object face each piece lies on.
+    u : (N, 3) float
+        ``(a, b, c)`` of the displacement ``u = a + b x + c y`` on each piece, m.
+    """
+
+    polygons: np.ndarray
+    counts: np.ndarray
+    faces: np.ndarray
+    u: np.ndarray
+
+
+def face_table(patch: Patch) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each contact face's share of a patch.
+
+    Returns
+    -------
+    faces : (k,) int
+        Sorted object face ids (``patch.faces``).
+    area : (k,) float
+        Contact area of each face in the pad plane, m^2; sums to ``contact_area``.
+    volume : (k,) float
+        ``integral(u dA)`` over each face's contact, m^3; sums to ``volume`` (the mean
+        displacement on a face is ``volume / area``).
+    """
+    if patch.pieces is None:
+        empty = np.zeros(0)
+        return np.zeros(0, dtype=np.int64), empty, empty
+    p = patch.pieces
+    m = integrate.moments(p.polygons, p.counts)
+    volume = p.u[:, 0] * m[:, 0] + p.u[:, 1] * m[:, 1] + p.u[:, 2] * m[:, 2]
+    faces, which = np.unique(p.faces, return_inverse=True)
+    return (faces, np.bincount(which, m[:, 0], len(faces)), np.bincount(which, volume, len(faces)))
+
+
+def cluster_faces(mesh: PreparedMesh, patch: Patch) -> np.ndarray:
+    """The object cluster of a patch (paper, section IV-B): facing faces lying wholly
+    within the press depth of the first-touch plane, joined to the contact faces.
+
+    The contact faces themselves are members only when they too lie within the band.
+
+    Returns
+    -------
+    faces : (k,) int
+        Sorted face ids; empty without contact.
+    """
+    if not patch.in_contact:
+        return np.zeros(0, dtype=np.int64)
+    n = patch.frame[0]
+    z = mesh.vertices[mesh.faces] @ n  # (m, 3): depths n . x
+    slack = CLUSTER_SLACK
+    inside = ((mesh.face_normals @ n < -tolerances.FACING)
+              & (z.min(axis=1) >= patch.touch - slack) & (z.max(axis=1) <= patch.touch + patch.depth + slack))
+    contact = patch.faces
+    members = np.union1d(np.flatnonzero(inside), contact)
+    labels = adjacency.regions(*mesh.adjacency, members)
+    joined = np.isin(labels, labels[np.searchsorted(members, contact)])
+    return members[joined & inside[members]]
 
 
 def press_pad(
@@ -118,12 +210,12 @@ def press_pad(
 
     touch, pressed = placement.place(mesh, o, frame, pad, h_max, start=start, travel=travel)
     if touch is None:
-        return _no_contact()
+        return _no_contact(o, frame, pad)
 
     pieces, counts, parent = pads.clip(pressed.triangles, pad)
     pieces, counts, parent, labelled = _visible(mesh, pressed, pieces, counts, parent, touch + h_max, frame, o, pad)
     if len(parent) == 0:
-        return _no_contact()
+        return _no_contact(o, frame, pad)
 
     depth = h_max
     if press == "force":
@@ -133,9 +225,9 @@ def press_pad(
         if excess(h_max) > 0.0:
             depth = brentq(excess, 0.0, h_max, xtol=1e-15, rtol=1e-13)
 
-    area, volume, cop, e_n, faces = _integrals(pressed, pieces, counts, parent, touch, depth, full=True)
+    area, volume, cop, e_n, faces, kept = _integrals(pressed, pieces, counts, parent, touch, depth, full=True)
     if not volume > 0.0:
-        return _no_contact()
+        return _no_contact(o, frame, pad)
     if depth == h_max:
         # the regions found at full press, among the faces still pressed
         n_regions = len(np.unique(labelled[1][np.searchsorted(labelled[0], faces)]))
@@ -151,6 +243,10 @@ def press_pad(
         touch=float(frame[0] @ o + touch),
         n_faces=len(faces),
         n_regions=n_regions,
+        pieces=kept,
+        origin=o,
+        frame=frame,
+        pad=pad,
     )
 
 
@@ -210,7 +306,7 @@ def _integrals(pressed: Projected, pieces, counts, parent, touch, depth, full=Fa
         return None, total
     alive = n_cut > 0
     if not total > 0.0:
-        return 0.0, 0.0, np.full(3, np.nan), 0.0, np.zeros(0, dtype=np.int64)
+        return 0.0, 0.0, np.full(3, np.nan), 0.0, np.zeros(0, dtype=np.int64), None
     mx = float(np.sum(a * sx + b * sxx + c * sxy))
     my = float(np.sum(a * sy + b * sxy + c * syy))
     u2 = a * a * area_ + 2 * a * b * sx + 2 * a * c * sy + b * b * sxx + 2 * b * c * sxy + c * c * syy
@@ -220,11 +316,13 @@ def _integrals(pressed: Projected, pieces, counts, parent, touch, depth, full=Fa
     shifted = a + b * cop[0] + c * cop[1]
     torsion = float(np.sum(shifted * radial[:, 0] + b * radial[:, 1] + c * radial[:, 2]))
     faces = np.unique(pressed.faces[parent[alive]])
-    return float(area_.sum()), total, cop, torsion / total, faces
+    kept = ContactPieces(cut[alive], n_cut[alive], pressed.faces[parent[alive]],
+                         np.stack([a, b, c], axis=1)[alive])
+    return float(area_.sum()), total, cop, torsion / total, faces, kept
 
 
-def _no_contact() -> Patch:
+def _no_contact(origin, frame, pad) -> Patch:
     return Patch(
         contact_area=0.0, volume=0.0, cop=np.full(3, np.nan), e_n=0.0,
-        depth=0.0, touch=float("nan"), n_faces=0, n_regions=0,
+        depth=0.0, touch=float("nan"), n_faces=0, n_regions=0, origin=origin, frame=frame, pad=pad,
     )
