@@ -46,3 +46,19 @@ def can_batch(n: int, **contact) -> dict:
     if contact:
         doc["contact"] = contact
     return doc
+
+
+def pool_workers(pid: int) -> list:
+    """Process ids whose parent is ``pid`` (from /proc), but multiprocessing's resource
+    tracker: the pool's workers."""
+    out = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+                command = (entry / "cmdline").read_bytes()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid and b"resource_tracker" not in command:
+                out.append(int(entry.name))
+    return sorted(out)

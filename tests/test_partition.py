@@ -18,7 +18,7 @@ import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from batches import can_batch, env, invoke, softgrasp_argv
+from batches import can_batch, env, invoke, pool_workers, softgrasp_argv
 from softgrasp_cli.errors import OutputError
 from softgrasp_cli.output import partition, writers
 
@@ -143,22 +143,6 @@ def test_parquet_partitions_read_back_as_the_jsonl_values(three, single, tmp_pat
     assert len(schemas) == 1  # the run's columns in every file: one data set
 
 
-def workers_of(pid: int) -> list:
-    """Process ids whose parent is ``pid`` (from /proc), but multiprocessing's resource
-    tracker: a pool's workers."""
-    out = []
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                stat = (entry / "stat").read_text()
-                command = (entry / "cmdline").read_bytes()
-            except OSError:
-                continue
-            if int(stat.rsplit(")", 1)[1].split()[1]) == pid and b"resource_tracker" not in command:
-                out.append(int(entry.name))
-    return out
-
-
 @pytest.mark.parametrize("stop", ["ctrl-c", "dead-worker"])
 def test_interrupted_then_resumed_scores_every_object_once(tmp_path, stop):
     folder = tmp_path / "in"
@@ -184,7 +168,7 @@ def test_interrupted_then_resumed_scores_every_object_once(tmp_path, stop):
         if stop == "ctrl-c":
             proc.send_signal(signal.SIGINT)
         else:  # as the OOM killer would
-            os.kill(workers_of(proc.pid)[0], signal.SIGKILL)
+            os.kill(pool_workers(proc.pid)[0], signal.SIGKILL)
         _, stderr = proc.communicate(timeout=60)
     finally:
         proc.kill()

@@ -24,7 +24,7 @@ import yaml
 
 from softgrasp_cli.cli import score as score_command
 
-from batches import can_batch, env, invoke, softgrasp_argv
+from batches import can_batch, env, invoke, pool_workers, softgrasp_argv
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -194,22 +194,6 @@ def test_a_signal_while_the_temporary_file_is_made_is_acted_on_after_it_is_liste
 # A worker killed mid-batch (item 1)
 
 
-def children(pid: int) -> list:
-    """Process ids whose parent is ``pid`` (from /proc), but multiprocessing's resource
-    tracker: the pool's workers."""
-    out = []
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                stat = (entry / "stat").read_text()
-                command = (entry / "cmdline").read_bytes()
-            except OSError:
-                continue
-            if int(stat.rsplit(")", 1)[1].split()[1]) == pid and b"resource_tracker" not in command:
-                out.append(int(entry.name))
-    return sorted(out)
-
-
 def test_score_jobs_names_the_candidates_a_killed_worker_held(batch):
     from softgrasp_cli.pipeline import WorkerLost, candidate_id, prepare, score_jobs
 
@@ -246,7 +230,7 @@ def test_a_killed_worker_ends_the_run_and_resume_loses_and_repeats_nothing(batch
                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env())
     try:
         _wait_for(lambda: out.exists() and out.read_bytes().count(b"\n") >= 10, proc=run)
-        workers = children(run.pid)
+        workers = pool_workers(run.pid)
         assert len(workers) == 2, workers
         # as the OOM killer would, from another thread
         killer = threading.Thread(target=os.kill, args=(workers[0], signal.SIGKILL))

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import hashlib
 import logging
 import os
 import sys
@@ -16,7 +15,7 @@ import click
 from .. import __version__
 from .. import cluster as cluster_package
 from ..errors import OutputError, WorkerLost
-from ..input.documents import STDIN_NAME
+from ..digests import input_sha256
 from ..output import partition, patches, writers
 from ..output.records import Status
 from ..pipeline import Comparisons, prepare, score_jobs
@@ -238,7 +237,7 @@ def _settings(jobs, overrides, comparisons) -> dict:
             # an ACRONYM file is its own array file: each file's content is hashed once
             if path is not None and os.path.abspath(str(path)) not in seen:
                 seen.add(os.path.abspath(str(path)))
-                inputs[str(path)] = _sha256(path)
+                inputs[str(path)] = input_sha256(path)
     return {"softgrasp": __version__, "overrides": list(overrides),
             "compare": dataclasses.asdict(comparisons),
             "inputs": [{"path": p, "sha256": h} for p, h in inputs.items()]}
@@ -248,18 +247,6 @@ def _inputs(job) -> tuple:
     """The files a job's records depend on (None where there is none)."""
     return (job.source, *job.files, job.object.mesh, job.gripper.path)
 
-
-def _sha256(path) -> str | None:
-    if str(path) == STDIN_NAME:
-        return None
-    digest = hashlib.sha256()
-    try:
-        with open(path, "rb") as f:
-            for block in iter(lambda: f.read(1 << 20), b""):
-                digest.update(block)
-    except OSError:
-        return None
-    return digest.hexdigest()
 
 
 def _check_settings(target, settings: dict) -> None:

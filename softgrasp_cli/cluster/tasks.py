@@ -13,6 +13,7 @@ from collections import OrderedDict
 from dataclasses import dataclass, replace
 from typing import Any
 
+from ..digests import input_sha256
 from ..errors import InputError
 from ..input import load_job
 from ..input.documents import STDIN_NAME
@@ -81,7 +82,7 @@ def pieces(jobs, overrides=(), mesh_root=None, compare: Comparisons = Comparison
         for path in files:
             if path is not None and str(path) != STDIN_NAME:
                 if str(path) not in digests:
-                    digests[str(path)] = _sha256(path)
+                    digests[str(path)] = input_sha256(path)
                 parts.append(f"{os.path.abspath(str(path))}:{digests[str(path)]}")
         if stdin:  # nothing to hash: unique to this run
             parts.append(uuid.uuid4().hex)
@@ -148,13 +149,3 @@ def _load(piece: Piece):
                          f"candidates, {piece.n} when the run started")
     return job
 
-
-def _sha256(path) -> str | None:
-    digest = hashlib.sha256()
-    try:
-        with open(path, "rb") as f:
-            for block in iter(lambda: f.read(1 << 20), b""):
-                digest.update(block)
-    except OSError:
-        return None
-    return digest.hexdigest()

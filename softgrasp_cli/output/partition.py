@@ -19,6 +19,7 @@ import unicodedata
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from ..digests import sha256_file
 from ..errors import OutputError
 from . import writers
 
@@ -175,13 +176,6 @@ class Entry:
     settings: dict
 
 
-def _sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
 
 def read_index(target: writers.Target) -> dict:
     """The entries of an index, by object (a later line for one object wins); a last line
@@ -307,7 +301,7 @@ class Partition:
                                   f"{'; '.join(found)}. Resume with the same ones, or start again "
                                   f"with --overwrite")
             try:
-                digest = _sha256(path)
+                digest = sha256_file(path)
             except OSError as exc:
                 raise OutputError(f"cannot --resume: {shown}, listed in {self.target.name}: "
                                   f"{exc.strerror}") from exc
@@ -422,7 +416,7 @@ class PartitionWriter:
             del self._open[name]
             path = part.folder / part.files[name]
             entry = Entry(name, part.files[name], part.format, writer.count, path.stat().st_size,
-                          _sha256(path), part.settings[name])
+                          sha256_file(path), part.settings[name])
             try:
                 self._index.write(json.dumps(writers.to_jsonable(asdict(entry)), allow_nan=False) + "\n")
                 self._index.flush()
