@@ -133,9 +133,8 @@ def score(ctx, files, output, fmt, overrides, mesh_root, workers, cluster, resum
         total = sum(len(job.candidates) for job in jobs)
         log.info("%s: %d objects finished already, %d to score", part.name(), len(part.finished),
                  len(part.files) - len(part.finished))
-    show = progress if progress is not None else sys.stderr.isatty()
-    if quiet or ctx.find_root().params.get("quiet"):
-        show = False
+    silent = bool(quiet or ctx.find_root().params.get("quiet"))
+    show = not silent and (progress if progress is not None else sys.stderr.isatty())
 
     if engine is not None:  # connected before the output is opened: a bad address costs no file
         client = ctx.with_resource(engine.connect(cluster))
@@ -144,7 +143,6 @@ def score(ctx, files, output, fmt, overrides, mesh_root, workers, cluster, resum
     else:
         stream = score_jobs(jobs, workers=workers, skip=done, scenes=scenes, compare=comparisons)
     # a cluster job's log file shows its progress; a terminal has the bar
-    silent = quiet or ctx.find_root().params.get("quiet")
     ticker = _Ticker(total - done) if engine is not None and not show and not silent else None
     try:
         with (part.writer() if directory else

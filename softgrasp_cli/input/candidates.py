@@ -23,6 +23,7 @@ from typing import Iterable, Iterator
 from pydantic import ValidationError
 
 from ..errors import InputError, clip
+from . import arrays
 from .documents import MAX_ALIAS_NODES, MAX_BYTES, STDIN_NAME, read_document
 from .fields import INDEX_MARK, Invalid, identifier, index_id, join
 from .gripper import GripperSpec, resolve_gripper
@@ -33,7 +34,7 @@ __all__ = ["Job", "Checked", "load_job", "job_from_mapping", "fit", "shared_ids"
            "candidate_id"]
 
 #: Suffixes of array files: candidates of a candidate file, not candidate files themselves.
-ARRAY_SUFFIXES = (".npz", ".npy", ".h5", ".hdf5")
+ARRAY_SUFFIXES = tuple(arrays.SUFFIXES)
 
 #: A pose's width may exceed the gripper's ``max_width`` by this fraction: the rounding of a
 #: width printed to as many digits as ``max_width``.
@@ -285,7 +286,6 @@ def job_from_mapping(mapping, *, source: Path | str = "<mapping>",
     gripper = resolve_gripper(checked.gripper, mapping.get("gripper"), file, base,
                               max_bytes=max_bytes, max_alias_nodes=max_alias_nodes)
     if not isinstance(raw, list):
-        from . import arrays
         fits_arrays(gripper, raw, file)
         rows = raw if opened else arrays.open_reference(raw, base, file)
         return Job(source, checked.object, gripper, checked.contact or ContactParams(),
@@ -325,9 +325,6 @@ def fits_arrays(gripper: GripperSpec, raw, file: str) -> None:
 
 def _opened(raw) -> bool:
     """Whether ``candidates`` is an array file's rows, opened already (an ACRONYM file's)."""
-    if raw is None or isinstance(raw, (list, dict, str, int, float)):
-        return False
-    from . import arrays  # h5py and the array readers, for array files only
     return isinstance(raw, arrays.ArrayCandidates)
 
 

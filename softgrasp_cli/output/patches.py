@@ -12,6 +12,7 @@ import json
 from typing import Iterator
 
 from ..contact.patch import face_table
+from .. import tolerances
 from ..errors import OutputError
 from . import writers
 
@@ -24,7 +25,7 @@ def finger_line(finger, stiffness: float | None) -> dict:
     """One finger's entry: the contact faces with their areas and mean pressures, and the
     cluster's faces."""
     faces, area, volume = face_table(finger.patch)
-    mean_u = volume / area.clip(min=1e-300)
+    mean_u = volume / area.clip(min=tolerances.TINY)
     pressure = mean_u * stiffness if stiffness is not None else mean_u
     return {"faces": faces.tolist(), "area": area.tolist(), "pressure": pressure.tolist(),
             "cluster": finger.cluster.tolist()}
