@@ -94,7 +94,8 @@ class OutputError(SoftgraspError):
 
 
 class WorkerLost(SoftgraspError, RuntimeError):
-    """A worker process died (killed, or out of memory) with candidates in its hands.
+    """A worker process died (killed, or out of memory), or the cluster went away, with
+    candidates in its hands.
 
     Every record before the first lost candidate was yielded, in order; none after it.
 
@@ -107,9 +108,9 @@ class WorkerLost(SoftgraspError, RuntimeError):
         Candidates without a record: the lost ones and those not yet handed out.
     """
 
-    def __init__(self, lost, remaining, note: str = ""):
+    def __init__(self, lost, remaining, note: str = "", what: str = "a worker process died"):
         shown = ", ".join(repr(i) for i in lost[:8]) + (f" and {len(lost) - 8} more" if len(lost) > 8 else "")
-        super().__init__(f"a worker process died while scoring candidates {shown}: "
+        super().__init__(f"{what} while scoring candidates {shown}: "
                          f"{remaining} candidates have no record" + (f"; {note}" if note else ""))
         self.lost = list(lost)
         self.remaining = remaining

@@ -163,6 +163,7 @@ def test_the_cluster_gone_stops_the_run_with_what_was_written(tmp_path):
             next(records)
     # the candidates in flight first, then those not yet handed out: all without a record
     assert lost.value.lost[0] == "c006" and lost.value.remaining == 54
+    assert str(lost.value).startswith("the cluster was lost while scoring candidates 'c006'")
 
 
 def test_a_file_changed_under_the_run_is_named(tmp_path, client):

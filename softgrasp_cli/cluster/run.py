@@ -146,8 +146,9 @@ def records(jobs, client: Client, *, skip: int = 0, compare: Comparisons = Compa
                     raise
                 log.debug("the cluster failed", exc_info=True)
                 lost = [cid for (j, a, b), _ in pending for cid in _ids(jobs[j], a, b)]
-                raise WorkerLost(lost, len(lost) + total - handed,
-                                 f"the cluster failed ({type(exc).__name__}: {exc})") from None
+                what = "a worker process died" if isinstance(exc, KilledWorker) else "the cluster was lost"
+                raise WorkerLost(lost, len(lost) + total - handed, f"{type(exc).__name__}: {exc}",
+                                 what=what) from None
             pending.popleft()
             yield from done
     finally:
