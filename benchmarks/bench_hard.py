@@ -44,7 +44,7 @@ STAGES = {
     ("contact/patch.py", "press_pad"): "patches",
     ("contact/placement.py", "place"): "placement",
     ("contact/placement.py", "touch_along_path"): "placement",
-    ("contact/collision.py", "faces_in_box"): "placement: FCL slab queries",
+    ("contact/collision.py", "faces_in_box"): "placement: slab queries",
     ("contact/patch.py", "_visible"): "occlusion",
     ("contact/occlusion.py", "visible"): "occlusion: hidden-surface removal",
     ("contact/patch.py", "_integrals"): "integration",

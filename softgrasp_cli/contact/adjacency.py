@@ -16,6 +16,8 @@ import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components
 
+from ..compiled import kernel
+
 
 @dataclass(frozen=True, slots=True)
 class HalfEdges:
@@ -194,12 +196,39 @@ def regions(indptr, indices, members) -> np.ndarray:
         Region label of each member, ``0 .. n_regions - 1``.
     """
     members = np.asarray(members, dtype=np.int64)
-    k = len(members)
-    if k == 0:
+    if len(members) == 0:
         return np.zeros(0, dtype=np.int64)
-    rows, neighbours = neighbour_pairs(indptr, indices, members)
-    where = np.searchsorted(members, neighbours)
-    where = np.minimum(where, k - 1)
-    inside = members[where] == neighbours
-    graph = coo_matrix((np.ones(int(inside.sum())), (rows[inside], where[inside])), shape=(k, k))
-    return connected_components(graph, directed=False)[1]
+    return _region_labels(np.asarray(indptr, dtype=np.int64), np.asarray(indices, dtype=np.int64), members)
+
+
+@kernel
+def _region_labels(indptr, indices, members):
+    """Labels numbered by each region's first member (scipy's ``connected_components``
+    order), by union-find over the members' neighbour lists."""
+    k = len(members)
+    root = np.arange(k)
+    for i in range(k):
+        face = members[i]
+        for e in range(indptr[face], indptr[face + 1]):
+            j = np.searchsorted(members, indices[e])
+            if j < k and members[j] == indices[e]:
+                a, b = i, j
+                while root[a] != a:
+                    a = root[a]
+                while root[b] != b:
+                    b = root[b]
+                if a != b:
+                    root[max(a, b)] = min(a, b)
+    labels = np.empty(k, dtype=np.int64)
+    count = 0
+    for i in range(k):
+        # roots are every region's smallest member: each is met before the rest of its region
+        if root[i] == i:
+            labels[i] = count
+            count += 1
+        else:
+            r = root[i]
+            while root[r] != r:
+                r = root[r]
+            labels[i] = labels[r]
+    return labels

@@ -1,6 +1,8 @@
-"""FCL queries against a triangle mesh's bounding-volume hierarchy.
+"""Queries against a triangle mesh's bounding-volume hierarchies.
 
-The only module that imports ``fcl``. A mesh is given as (n, 3) float vertices and (m, 3)
+The only module that imports ``fcl``: distances and mesh-mesh collisions are FCL's; which
+faces meet a box is asked of the array tree of ``contact.bvh`` (one compiled call, no
+per-face Python object). A mesh is given as (n, 3) float vertices and (m, 3)
 int faces (trimesh's form), in the object frame, metres (docs/CONVENTIONS.md, "Frames").
 Boxes are given as a centre (3,), a rotation (3, 3) whose columns are the box axes in the
 mesh frame, and half extents (3,); results are face indices of the mesh, (k,) int, sorted
@@ -10,6 +12,8 @@ and unique.
 from __future__ import annotations
 
 import numpy as np
+
+from . import bvh
 
 try:
     import fcl
@@ -22,8 +26,21 @@ _RAY = np.array([0.5773502691896258, 0.5773502691896258, 0.5773502691896258]) + 
 _RAY = _RAY / np.linalg.norm(_RAY)
 
 
+def _ray_basis() -> np.ndarray:
+    """A right-handed rotation whose first column is ``_RAY``: the axes of a ray's box."""
+    basis = np.linalg.qr(np.column_stack([_RAY, [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]]))[0]
+    basis[:, 0] *= np.sign(basis[:, 0] @ _RAY)
+    if np.linalg.det(basis) < 0:
+        basis[:, 2] *= -1.0
+    return np.ascontiguousarray(basis)
+
+
+_RAY_BASIS = _ray_basis()
+
+
 class MeshBVH:
-    """An FCL BVH of a triangle mesh, built once and queried by every candidate.
+    """A triangle mesh's FCL BVH and array tree (``contact.bvh``), built once and queried by
+    every candidate.
 
     Parameters
     ----------
@@ -31,7 +48,7 @@ class MeshBVH:
     faces : (m, 3) int
     """
 
-    __slots__ = ("_model", "_object", "n_faces", "_triangles", "_reach")
+    __slots__ = ("_model", "_object", "n_faces", "_triangles", "_reach", "_tree")
 
     def __init__(self, vertices, faces):
         vertices = np.ascontiguousarray(vertices, dtype=np.float64)
@@ -46,6 +63,7 @@ class MeshBVH:
         self._triangles = vertices[faces]
         lo, hi = vertices.min(axis=0), vertices.max(axis=0)
         self._reach = (lo, hi)
+        self._tree = bvh.build(vertices, faces)
 
     def faces_in_box(self, center, rotation, half_extents) -> np.ndarray:
         """Faces that intersect a solid box (touching or inside it).
@@ -55,15 +73,7 @@ class MeshBVH:
         faces : (k,) int
             Sorted face indices.
         """
-        box = fcl.CollisionObject(
-            fcl.Box(*(2.0 * np.asarray(half_extents, dtype=np.float64))),
-            fcl.Transform(np.asarray(rotation, dtype=np.float64), np.asarray(center, dtype=np.float64)),
-        )
-        # every intersected triangle is one contact; capping at the face count loses none
-        request = fcl.CollisionRequest(num_max_contacts=max(self.n_faces, 1), enable_contact=False)
-        result = fcl.CollisionResult()
-        fcl.collide(self._object, box, request, result)
-        return np.unique(np.fromiter((c.b1 for c in result.contacts), dtype=np.int64, count=len(result.contacts)))
+        return bvh.faces_in_box(self._tree, center, rotation, half_extents)
 
     def distance_to_box(self, center, rotation, half_extents) -> float:
         """Euclidean distance (m) from the mesh surface to a solid box; 0 when they meet."""
@@ -99,11 +109,7 @@ class MeshBVH:
         if np.any(point < lo) or np.any(point > hi):
             return np.zeros(0, dtype=np.int64)
         length = float(np.linalg.norm(hi - lo)) * 1.01 + 1e-9
-        basis = np.linalg.qr(np.column_stack([_RAY, [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]]))[0]
-        basis[:, 0] *= np.sign(basis[:, 0] @ _RAY)
-        if np.linalg.det(basis) < 0:
-            basis[:, 2] *= -1.0
-        faces = self.faces_in_box(point + _RAY * length / 2.0, basis, [length / 2.0, 1e-9, 1e-9])
+        faces = self.faces_in_box(point + _RAY * length / 2.0, _RAY_BASIS, [length / 2.0, 1e-9, 1e-9])
         tri = self._triangles[faces]
         e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
         p = np.cross(_RAY, e2)

@@ -10,9 +10,13 @@ piece is kept as convex sub-pieces with the same parent. Only folded or layered 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from . import polygon
+from ..compiled import kernel
+from .integrate import numpy_sum
+from .polygon import KEEP_ALL, clip_one, copy_into
 
 #: Pieces closer than this (m) across an edge line only touch: rounding of shared edges.
 TOUCH = 1e-13
@@ -68,12 +72,18 @@ def visible(pieces, counts, parent, plane, occluders=None):
     by_row = {}
     for i, j in zip(rows, cols):
         by_row.setdefault(int(i), []).append(int(j))
+    every = np.ascontiguousarray(every, dtype=np.float64)
+    every_plane = np.ascontiguousarray(every_plane, dtype=np.float64)
     for i, others in by_row.items():
         subject = pieces[i, : counts[i]]
-        hiding = [o for j in others if (o := _occluder(every, every_counts, every_plane, i, j)) is not None]
+        hiding = []
+        for j in others:
+            poly, n_poly = _occluder(every, every_counts, every_plane, i, j)
+            if n_poly:
+                hiding.append(poly[:n_poly])
         if not hiding:
             continue
-        remaining = [subject]
+        remaining = [np.ascontiguousarray(subject, dtype=np.float64)]
         for occ in hiding:
             remaining = [part for piece in remaining for part in _subtract(piece, occ)]
             if not remaining:
@@ -103,24 +113,31 @@ def _widen(pieces, width):
 
 def _overlapping_boxes(lo, hi):
     """Pairs ``(i, j)``, ``i != j``, whose bounding boxes overlap with positive area."""
-    order = np.argsort(lo[:, 0], kind="stable")
-    rows, cols = [], []
-    # sweep along x: each box meets only the boxes that start before it ends
+    rows, cols = _sweep(np.ascontiguousarray(lo), np.ascontiguousarray(hi))
+    return np.concatenate([rows, cols]), np.concatenate([cols, rows])
+
+
+@kernel
+def _sweep(lo, hi):
+    # along x: each box meets only the boxes that start before it ends
+    order = np.argsort(lo[:, 0], kind="mergesort")
     starts = lo[order, 0]
     ends = np.searchsorted(starts, hi[order, 0], side="left")
+    rows = np.empty(16, dtype=np.int64)
+    cols = np.empty(16, dtype=np.int64)
+    found = 0
     for a in range(len(order)):
-        b = np.arange(a + 1, ends[a])
-        if len(b) == 0:
-            continue
-        i, j = order[a], order[b]
-        meet = (lo[j, 1] < hi[i, 1]) & (hi[j, 1] > lo[i, 1]) & (lo[j, 0] < hi[i, 0])
-        j = j[meet]
-        rows.append(np.full(len(j), i))
-        cols.append(j)
-    if not rows:
-        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-    rows, cols = np.concatenate(rows), np.concatenate(cols)
-    return np.concatenate([rows, cols]), np.concatenate([cols, rows])
+        i = order[a]
+        for b in range(a + 1, ends[a]):
+            j = order[b]
+            if lo[j, 1] < hi[i, 1] and hi[j, 1] > lo[i, 1] and lo[j, 0] < hi[i, 0]:
+                if found == len(rows):
+                    rows = np.concatenate((rows, np.empty(found, dtype=np.int64)))
+                    cols = np.concatenate((cols, np.empty(found, dtype=np.int64)))
+                rows[found] = i
+                cols[found] = j
+                found += 1
+    return rows[:found], cols[:found]
 
 
 def _interiors_meet(pieces, counts, rows, cols) -> np.ndarray:
@@ -129,73 +146,129 @@ def _interiors_meet(pieces, counts, rows, cols) -> np.ndarray:
     Neighbours that share an edge or a vertex only touch: some edge line of one has the
     other wholly on its outer side, within ``TOUCH`` (m).
     """
-    out = np.zeros(len(rows), dtype=bool)
-    for start in range(0, len(rows), 20000):
-        i, j = rows[start : start + 20000], cols[start : start + 20000]
-        separated = _separated_by_edges_of(pieces, counts, i, j) | _separated_by_edges_of(pieces, counts, j, i)
-        out[start : start + 20000] = ~separated
+    return _meet(np.ascontiguousarray(pieces, dtype=np.float64), np.asarray(counts, dtype=np.int64),
+                 np.asarray(rows, dtype=np.int64), np.asarray(cols, dtype=np.int64), TOUCH)
+
+
+@kernel
+def _meet(pieces, counts, rows, cols, touch):
+    out = np.empty(len(rows), dtype=np.bool_)
+    for p in range(len(rows)):
+        i, j = rows[p], cols[p]
+        out[p] = not (_separated_by_edges_of(pieces, counts, i, j, touch)
+                      or _separated_by_edges_of(pieces, counts, j, i, touch))
     return out
 
 
-def _separated_by_edges_of(pieces, counts, i, j) -> np.ndarray:
-    cap = pieces.shape[1]
-    slots = np.arange(cap)
-    live_i = slots[None, :] < counts[i][:, None]
-    live_j = slots[None, :] < counts[j][:, None]
-    a = pieces[i]
-    nxt = np.take_along_axis(a, ((slots[None, :] + 1) % counts[i][:, None])[..., None], axis=1)
-    edge = nxt - a
-    length = np.hypot(edge[..., 0], edge[..., 1])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        nx, ny = edge[..., 1] / length, -edge[..., 0] / length  # outward unit normals
-    b = pieces[j]
-    # signed distance of every vertex of j outside every edge of i: (P, C_i, C_j)
-    dist = nx[..., None] * (b[:, None, :, 0] - a[..., 0:1]) + ny[..., None] * (b[:, None, :, 1] - a[..., 1:2])
-    dist = np.where(live_j[:, None, :], dist, np.inf)
-    outside = dist.min(axis=2) >= -TOUCH
-    return np.any(outside & live_i & (length > 0), axis=1)
+@kernel
+def _separated_by_edges_of(pieces, counts, i, j, touch):
+    """Whether some edge line of piece ``i`` has piece ``j`` wholly outside, within ``touch``."""
+    n = counts[i]
+    for e in range(n):
+        f = e + 1 if e + 1 < n else 0
+        ex = pieces[i, f, 0] - pieces[i, e, 0]
+        ey = pieces[i, f, 1] - pieces[i, e, 1]
+        length = math.hypot(ex, ey)
+        if not length > 0.0:
+            continue
+        nx, ny = ey / length, -ex / length  # outward unit normal
+        nearest = np.inf
+        for v in range(counts[j]):
+            dist = nx * (pieces[j, v, 0] - pieces[i, e, 0]) + ny * (pieces[j, v, 1] - pieces[i, e, 1])
+            nearest = min(nearest, dist)
+        if nearest >= -touch:
+            return True
+    return False
 
 
+@kernel
 def _occluder(pieces, counts, plane, i, j):
-    """The convex part of piece ``j`` lying over piece ``i`` and nearer the pad, or None."""
-    d = plane[j] - plane[i]
+    """The convex part of piece ``j`` lying over piece ``i`` and nearer the pad, as a
+    ``(k, 2)`` buffer and its vertex count (0: none)."""
+    d0 = plane[j, 0] - plane[i, 0]
+    d1 = plane[j, 1] - plane[i, 1]
+    d2 = plane[j, 2] - plane[i, 2]
+    cuts = _halfplanes(pieces[i], counts[i])
     # j nearer than i where d0 + d1 x + d2 y < 0; coplanar duplicates: the lower index wins
-    if abs(d[1]) + abs(d[2]) == 0.0:
-        if d[0] < 0.0 or (d[0] == 0.0 and j < i):
-            nearer = polygon.KEEP_ALL
+    nearer = np.empty((1, 3))
+    if abs(d1) + abs(d2) == 0.0:
+        if d0 < 0.0 or (d0 == 0.0 and j < i):
+            nearer[0, 0], nearer[0, 1], nearer[0, 2] = KEEP_ALL[0], KEEP_ALL[1], KEEP_ALL[2]
         else:
-            return None
+            return np.zeros((0, 2)), 0
     else:
-        nearer = np.array([d[1], d[2], -d[0]])
-    planes = np.concatenate([_halfplanes(pieces[i, : counts[i]]), [nearer]])
-    clipped, n = polygon.clip_many(pieces[j : j + 1, : counts[j]], counts[j : j + 1], planes[None])
-    if n[0] < 3:
-        return None
-    poly = clipped[0, : n[0]]
-    if polygon.signed_areas(poly[None], np.array([len(poly)]))[0] <= OVERLAP_AREA:
-        return None
-    return poly
+        nearer[0, 0], nearer[0, 1], nearer[0, 2] = d1, d2, -d0
+    poly, n = clip_one(pieces[j], counts[j], _appended(cuts, nearer))
+    if n < 3 or _area(poly, n) <= OVERLAP_AREA:
+        return poly, 0
+    return poly, n
 
 
 def _subtract(piece, occluder):
     """Convex pieces of ``piece`` outside the convex ``occluder``."""
-    planes = _halfplanes(occluder)
+    parts, counts = _outside(piece, occluder)
+    return [parts[k, : counts[k]] for k in range(len(counts))]
+
+
+@kernel
+def _outside(piece, occluder):
+    planes = _halfplanes(occluder, len(occluder))
+    cuts = np.empty_like(planes)
     parts = []
-    inside = np.zeros((0, 3))
-    for plane in planes:
+    for e in range(len(planes)):
         # outside this edge, inside every earlier one: the pieces are disjoint
-        cut = np.concatenate([inside, [-plane]])
-        clipped, n = polygon.clip_many(piece[None], np.array([len(piece)]), cut[None])
-        if n[0] >= 3:
-            poly = clipped[0, : n[0]]
-            if polygon.signed_areas(poly[None], n)[0] > OVERLAP_AREA:
-                parts.append(poly)
-        inside = np.concatenate([inside, [plane]])
-    return parts
+        for q in range(3):
+            cuts[e, q] = -planes[e, q]
+            if e:
+                cuts[e - 1, q] = planes[e - 1, q]
+        poly, n = clip_one(piece, len(piece), cuts[: e + 1])
+        if n >= 3 and _area(poly, n) > OVERLAP_AREA:
+            parts.append(poly[:n].copy())
+    width = 3
+    for poly in parts:
+        width = max(width, len(poly))
+    out = np.zeros((len(parts), width, 2))
+    counts = np.zeros(len(parts), dtype=np.int64)
+    for k in range(len(parts)):
+        copy_into(parts[k], len(parts[k]), out[k])
+        counts[k] = len(parts[k])
+    return out, counts
 
 
-def _halfplanes(poly):
-    """Half-planes of a convex CCW polygon, without those of repeated vertices (clipping
-    leaves them): their complement would be the whole plane."""
-    planes = polygon.halfplanes(poly)
-    return planes[(planes[:, 0] != 0.0) | (planes[:, 1] != 0.0)]
+@kernel
+def _appended(planes, more):
+    out = np.empty((len(planes) + len(more), 3))
+    for r in range(len(planes)):
+        for q in range(3):
+            out[r, q] = planes[r, q]
+    for r in range(len(more)):
+        for q in range(3):
+            out[len(planes) + r, q] = more[r, q]
+    return out
+
+
+@kernel
+def _area(poly, n):
+    """``polygon.signed_areas`` of one polygon of ``n`` vertices, summed as numpy does."""
+    terms = np.empty(n)
+    for k in range(n):
+        m = k + 1 if k + 1 < n else 0
+        terms[k] = poly[k, 0] * poly[m, 1] - poly[m, 0] * poly[k, 1]
+    return 0.5 * numpy_sum(terms, 0, n)
+
+
+@kernel
+def _halfplanes(poly, n):
+    """``polygon.halfplanes`` of a convex CCW polygon's ``n`` first vertices, without those
+    of repeated vertices (clipping leaves them): their complement would be the whole plane."""
+    planes = np.empty((n, 3))
+    kept = 0
+    for k in range(n):
+        m = k + 1 if k + 1 < n else 0
+        a = poly[m, 1] - poly[k, 1]
+        b = -(poly[m, 0] - poly[k, 0])
+        if a != 0.0 or b != 0.0:
+            planes[kept, 0], planes[kept, 1] = a, b
+            planes[kept, 2] = a * poly[k, 0] + b * poly[k, 1]
+            kept += 1
+    return planes[:kept]

@@ -29,7 +29,9 @@ import numpy as np
 
 from .. import checks, tolerances
 from ..tolerances import TINY
+from ..compiled import kernel
 from . import adjacency, polygon
+from .polygon import clip_one, copy_into, widened
 
 __all__ = [
     "PadShape",
@@ -288,30 +290,69 @@ def clip(triangles, pad: PadShape):
     parent : (N,) int
         Row of ``triangles`` each piece came from.
     """
-    out = []
-    for piece, planes in zip(pad.pieces, pad.halfplanes):
-        dist = triangles[..., 0, None] * planes[:, 0] + triangles[..., 1, None] * planes[:, 1] - planes[:, 2]
-        outside = dist > 0.0  # (k, 3, E)
-        dropped = outside.all(axis=1).any(axis=1)
-        cuts = outside.any(axis=1) & ~dropped[:, None]
-        n_cuts = cuts.sum(axis=1)
-        rows = np.flatnonzero(~dropped & (n_cuts == 0))
-        out.append((triangles[rows], np.full(len(rows), 3), rows))
-        rows = np.flatnonzero(~dropped & (n_cuts > 0) & (n_cuts <= MAX_CUTS))
-        if len(rows):
-            width = int(n_cuts[rows].max())
-            # per row, its cutting edges first; the rest of the list keeps everything
-            order = np.argsort(~cuts[rows], axis=1, kind="stable")[:, :width]
-            chosen = planes[order]
-            chosen[np.arange(width)[None, :] >= n_cuts[rows][:, None]] = polygon.KEEP_ALL
-            out.append((*polygon.clip_many(triangles[rows], np.full(len(rows), 3), chosen), rows))
-        rows = np.flatnonzero(~dropped & (n_cuts > MAX_CUTS))
-        if len(rows):
-            subject = np.repeat(piece[None], len(rows), axis=0)
-            clipped = polygon.clip_many(subject, np.full(len(rows), subject.shape[1]),
-                                        polygon.halfplanes(triangles[rows]))
-            out.append((*clipped, rows))
-    return _stack(out)
+    triangles = np.ascontiguousarray(triangles, dtype=np.float64)
+    parts = [_clip_by_piece(triangles, planes, piece, MAX_CUTS)
+             for piece, planes in zip(pad.pieces, pad.halfplanes)]
+    return parts[0] if len(parts) == 1 else _stack(parts)
+
+
+@kernel
+def _clip_by_piece(triangles, planes, piece, max_cuts):
+    """``clip`` by one convex pad piece: the triangles wholly inside it, then those cut by
+    at most ``max_cuts`` of its edges (clipped by those edges in order), then the rest (the
+    piece clipped by the triangle); each group in row order, empty pieces dropped."""
+    k = len(triangles)
+    edges = len(planes)
+    group = np.zeros(k, dtype=np.int64)  # 0 dropped, 1 inside, 2 few cuts, 3 many cuts
+    cuts = np.zeros((k, edges), dtype=np.bool_)
+    for r in range(k):
+        n_cuts = 0
+        dropped = False
+        for e in range(edges):
+            outside = 0
+            for v in range(3):
+                if triangles[r, v, 0] * planes[e, 0] + triangles[r, v, 1] * planes[e, 1] - planes[e, 2] > 0.0:
+                    outside += 1
+            if outside == 3:
+                dropped = True
+            elif outside > 0:
+                cuts[r, e] = True
+                n_cuts += 1
+        if not dropped:
+            group[r] = 1 if n_cuts == 0 else (2 if n_cuts <= max_cuts else 3)
+    cap = max(3 + edges, len(piece) + 3) + 1
+    out = np.zeros((k, cap, 2))
+    counts = np.zeros(k, dtype=np.int64)
+    parent = np.zeros(k, dtype=np.int64)
+    sides = np.empty((3, 3))
+    found = 0
+    widest = 3
+    for kind in range(1, 4):
+        for r in range(k):
+            if group[r] != kind:
+                continue
+            corners = len(triangles[r])  # not the literal 3: one compiled clip_one for all
+            if kind == 1:
+                poly, n = triangles[r], corners
+            elif kind == 2:
+                poly, n = clip_one(triangles[r], corners, planes[cuts[r]])
+            else:
+                for v in range(3):
+                    w = (v + 1) % 3
+                    sides[v, 0] = triangles[r, w, 1] - triangles[r, v, 1]
+                    sides[v, 1] = -(triangles[r, w, 0] - triangles[r, v, 0])
+                    sides[v, 2] = sides[v, 0] * triangles[r, v, 0] + sides[v, 1] * triangles[r, v, 1]
+                poly, n = clip_one(piece, len(piece), sides)
+            if n < 3:
+                continue
+            if n > out.shape[1]:
+                out = widened(out, 2 * n)
+            copy_into(poly, n, out[found])
+            counts[found] = n
+            parent[found] = r
+            found += 1
+            widest = max(widest, n)
+    return out[:found, :widest], counts[:found], parent[:found]
 
 
 def _stack(parts):

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import tolerances
+from ..compiled import kernel
 from . import pads
 from .mesh import PreparedMesh
 
@@ -150,21 +151,42 @@ def project(mesh: PreparedMesh, faces, origin, frame, away: bool = False) -> Pro
     faces = np.asarray(faces, dtype=np.int64)
     facing = mesh.face_normals[faces] @ frame[0]
     faces = faces[facing > tolerances.FACING] if away else faces[facing < -tolerances.FACING]
-    corners = mesh.vertices[mesh.faces[faces]] - origin
-    local = corners @ frame.T  # (k, 3, [z, x, y])
-    z, xy = local[..., 0], local[..., 1:]
-    d1, d2 = xy[:, 1] - xy[:, 0], xy[:, 2] - xy[:, 0]
-    det = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
-    keep = det != 0.0
-    faces, z, xy, d1, d2, det = faces[keep], z[keep], xy[keep], d1[keep], d2[keep], det[keep]
-    dz1, dz2 = z[:, 1] - z[:, 0], z[:, 2] - z[:, 0]
-    beta = (dz1 * d2[:, 1] - dz2 * d1[:, 1]) / det
-    gamma = (d1[:, 0] * dz2 - d2[:, 0] * dz1) / det
-    alpha = z[:, 0] - beta * xy[:, 0, 0] - gamma * xy[:, 0, 1]
-    cw = det < 0.0
-    xy[cw] = xy[cw][:, [0, 2, 1]]
-    z[cw] = z[cw][:, [0, 2, 1]]
-    return Projected(faces, xy, z, np.stack([alpha, beta, gamma], axis=1))
+    # numpy's matrix product (BLAS's rounding, which a kernel's loop would not repeat)
+    local = (mesh.vertices[mesh.faces[faces]] - origin) @ frame.T  # (k, 3, [z, x, y])
+    return Projected(*_planes(faces, local))
+
+
+@kernel
+def _planes(faces, local):
+    """The faces of non-zero projected area: counter-clockwise corners, depths, planes."""
+    k = len(faces)
+    kept = np.empty(k, dtype=np.int64)
+    xy = np.empty((k, 3, 2))
+    z = np.empty((k, 3))
+    plane = np.empty((k, 3))
+    found = 0
+    for f in range(k):
+        d1x, d1y = local[f, 1, 1] - local[f, 0, 1], local[f, 1, 2] - local[f, 0, 2]
+        d2x, d2y = local[f, 2, 1] - local[f, 0, 1], local[f, 2, 2] - local[f, 0, 2]
+        det = d1x * d2y - d1y * d2x
+        if det == 0.0:
+            continue
+        dz1, dz2 = local[f, 1, 0] - local[f, 0, 0], local[f, 2, 0] - local[f, 0, 0]
+        beta = (dz1 * d2y - dz2 * d1y) / det
+        gamma = (d1x * dz2 - d2x * dz1) / det
+        plane[found, 0] = local[f, 0, 0] - beta * local[f, 0, 1] - gamma * local[f, 0, 2]
+        plane[found, 1] = beta
+        plane[found, 2] = gamma
+        # clockwise in (t1, t2): the last two corners swap
+        order = (0, 2, 1) if det < 0.0 else (0, 1, 2)
+        for slot in range(3):
+            v = order[slot]
+            xy[found, slot, 0] = local[f, v, 1]
+            xy[found, slot, 1] = local[f, v, 2]
+            z[found, slot] = local[f, v, 0]
+        kept[found] = faces[f]
+        found += 1
+    return kept[:found], xy[:found], z[:found], plane[:found]
 
 
 def _box(origin, frame, pad, z0, z1):

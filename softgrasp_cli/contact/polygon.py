@@ -3,12 +3,15 @@
 Row ``i`` holds ``counts[i]`` counter-clockwise vertices in ``polygons[i, :counts[i]]``, in the
 pad axes ``(t1, t2)``, metres (docs/CONVENTIONS.md, "A pad"); the slots after them are
 unused. Rows with fewer than three vertices are empty. A half-plane is a row ``(a, b, c)``:
-inside when ``a x + b y <= c``.
+inside when ``a x + b y <= c``. Clipping runs compiled (``clip_into``: one Sutherland-Hodgman
+step of one polygon), row by row.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from ..compiled import kernel
 
 #: The half-plane that keeps everything: pads plane lists of unequal length.
 KEEP_ALL = np.array([0.0, 0.0, 1.0])
@@ -30,34 +33,10 @@ def clip(polygons, counts, planes) -> tuple[np.ndarray, np.ndarray]:
         ``C'`` is ``C + 1`` but for rounding on near-collinear rows.
     counts : (N,) int
     """
-    n, cap, _ = polygons.shape
-    if n == 0:
-        return np.zeros((0, cap + 1, 2)), np.zeros(0, dtype=np.int64)
-    slots = np.arange(cap)
-    valid = slots[None, :] < counts[:, None]
-    nxt = (slots[None, :] + 1) % np.maximum(counts, 1)[:, None]
-    f = polygons[..., 0] * planes[:, 0:1] + polygons[..., 1] * planes[:, 1:2] - planes[:, 2:3]
-    f_next = np.take_along_axis(f, nxt, axis=1)
-    inside = (f <= 0.0) & valid
-    # strict sign change: a vertex on the line is kept once, never duplicated
-    cross = valid & (((f < 0.0) & (f_next > 0.0)) | ((f > 0.0) & (f_next < 0.0)))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(cross, f / (f - f_next), 0.0)
-    following = np.take_along_axis(polygons, nxt[..., None], axis=1)
-    points = np.empty((n, 2 * cap, 2))
-    points[:, 0::2] = polygons
-    points[:, 1::2] = polygons + t[..., None] * (following - polygons)
-    keep = np.empty((n, 2 * cap), dtype=bool)
-    keep[:, 0::2] = inside
-    keep[:, 1::2] = cross
-    new_counts = keep.sum(axis=1)
-    # a convex row gains at most one vertex; near-collinear vertices that straddle the line
-    # in rounding can add more, so the width follows the data
-    width = max(int(new_counts.max()), 3)
-    order = np.argsort(~keep, axis=1, kind="stable")[:, :width]
-    out = np.take_along_axis(points, order[..., None], axis=1)
-    new_counts[new_counts < 3] = 0
-    return out, new_counts
+    polygons, counts, planes = _batch(polygons, counts, planes[:, None, :])
+    if len(counts) == 0:
+        return np.zeros((0, polygons.shape[1] + 1, 2)), np.zeros(0, dtype=np.int64)
+    return _clip_rows(polygons, counts, planes)
 
 
 def clip_many(polygons, counts, planes) -> tuple[np.ndarray, np.ndarray]:
@@ -75,9 +54,95 @@ def clip_many(polygons, counts, planes) -> tuple[np.ndarray, np.ndarray]:
     polygons : (N, C + R, 2) float
     counts : (N,) int
     """
-    for r in range(planes.shape[1]):
-        polygons, counts = clip(polygons, counts, planes[:, r])
-    return polygons, counts
+    if planes.shape[1] == 0:
+        return polygons, counts
+    polygons, counts, planes = _batch(polygons, counts, planes)
+    if len(counts) == 0:
+        return np.zeros((0, polygons.shape[1] + planes.shape[1], 2)), np.zeros(0, dtype=np.int64)
+    return _clip_rows(polygons, counts, planes)
+
+
+def _batch(polygons, counts, planes):
+    return (np.asarray(polygons, dtype=np.float64), np.asarray(counts, dtype=np.int64),
+            np.ascontiguousarray(planes, dtype=np.float64))
+
+
+@kernel
+def clip_into(source, n, a, b, c, target) -> int:
+    """One Sutherland-Hodgman step of the ``n`` first rows of ``source`` (k, 2) by
+    ``a x + b y <= c`` into ``target`` (at least 2n rows); the vertex count it wrote."""
+    m = 0
+    for i in range(n):
+        j = i + 1 if i + 1 < n else 0
+        f = source[i, 0] * a + source[i, 1] * b - c
+        g = source[j, 0] * a + source[j, 1] * b - c
+        if f <= 0.0:
+            target[m, 0] = source[i, 0]
+            target[m, 1] = source[i, 1]
+            m += 1
+        # strict sign change: a vertex on the line is kept once, never duplicated
+        if (f < 0.0 and g > 0.0) or (f > 0.0 and g < 0.0):
+            t = f / (f - g)
+            target[m, 0] = source[i, 0] + t * (source[j, 0] - source[i, 0])
+            target[m, 1] = source[i, 1] + t * (source[j, 1] - source[i, 1])
+            m += 1
+    return m
+
+
+@kernel
+def clip_one(polygon, n, planes):
+    """``clip_many`` of one polygon, its ``n`` first rows of ``polygon`` (k, 2) by the rows
+    of ``planes`` (R, 3), R >= 1: a buffer of vertices and their count (0 when empty)."""
+    # a convex polygon gains at most one vertex a step; near-collinear vertices that
+    # straddle the line in rounding can add more, so the buffers grow with the data
+    size = 2 * (n + len(planes)) + 2
+    front = np.empty((size, 2))
+    back = np.empty((size, 2))
+    copy_into(polygon, n, front)
+    for s in range(len(planes)):
+        if n == 0:
+            break
+        if len(back) < 2 * n:
+            back = np.empty((2 * n, 2))
+        n = clip_into(front, n, planes[s, 0], planes[s, 1], planes[s, 2], back)
+        front, back = back, front
+        if n < 3:
+            n = 0
+    return front, n
+
+
+@kernel
+def copy_into(source, n, target):
+    """``target[:n] = source[:n]`` of (k, 2) vertex arrays (a loop: numba's slice
+    assignment costs seconds of compilation)."""
+    for i in range(n):
+        target[i, 0] = source[i, 0]
+        target[i, 1] = source[i, 1]
+
+
+@kernel
+def widened(batch, width):
+    """A copy of a (N, C, 2) batch padded with zeros to ``width`` slots."""
+    out = np.zeros((batch.shape[0], width, 2))
+    for r in range(batch.shape[0]):
+        copy_into(batch[r], batch.shape[1], out[r])
+    return out
+
+
+@kernel
+def _clip_rows(polygons, counts, planes):
+    rows, cap, _ = polygons.shape
+    out = np.zeros((rows, cap + planes.shape[1] + 1, 2))
+    new = np.zeros(rows, dtype=np.int64)
+    widest = 3
+    for r in range(rows):
+        poly, n = clip_one(polygons[r], min(counts[r], cap), planes[r])
+        widest = max(widest, n)
+        if n > out.shape[1]:
+            out = widened(out, 2 * n)
+        copy_into(poly, n, out[r])
+        new[r] = n
+    return out[:, :widest], new
 
 
 def halfplanes(polygons, unit: bool = False) -> np.ndarray:
