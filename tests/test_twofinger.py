@@ -332,3 +332,85 @@ def test_unverified_two_finger_optimum_goes_to_the_general_solver(gws, monkeypat
     unit_n = n / np.linalg.norm(n, axis=-1)[..., None]
     assert max_weight(d, p, n, e, mu=MU, f_max=FMAX, center=c, gws=gws) == general.radial_value(
         p, unit_n, e, c, MU, FMAX, gws == "l1", -checks.unit(d, "direction"))
+
+
+# ------------------------------------------------------------ compiled kernels (issue 14)
+
+
+def test_split_keeps_each_edges_midpoint_as_a_dictionary_does():
+    # the compiled split against a plain dictionary of edges: an edge split once keeps its
+    # midpoint, new midpoints are numbered in the order of their edges' keys (lo * 2^31 + hi),
+    # the children are the corner triangles then the middle one
+    rng = np.random.default_rng(61)
+    mesh = tiling.SphereTiling(tiling.START_V, tiling.START_F)
+    V, F, mid = [v for v in tiling.START_V], tiling.START_F.copy(), {}
+    for _ in range(5):
+        sel = rng.random(len(F)) < 0.4
+        child, mids, ends = mesh.split(F[sel])
+        S = F[sel]
+        edges = [(f[j], f[(j + 1) % 3]) for j in range(3) for f in S]
+        expect = [(min(a, b), max(a, b)) for a, b in edges]
+        for a, b in sorted(set(expect) - set(mid)):
+            mid[(a, b)] = len(V)
+            m = V[a] + V[b]
+            V.append(m / np.linalg.norm(m))
+        ref_mids = np.array([mid[e] for e in expect])
+        k = len(S)
+        m01, m12, m20 = ref_mids[:k], ref_mids[k:2 * k], ref_mids[2 * k:]
+        ref_child = np.concatenate([np.stack([S[:, 0], m01, m20], 1), np.stack([m01, S[:, 1], m12], 1),
+                                    np.stack([m20, m12, S[:, 2]], 1), np.stack([m01, m12, m20], 1)])
+        assert np.array_equal(mids, ref_mids)
+        assert np.array_equal(child, ref_child)
+        assert np.array_equal(ends, np.array(edges))
+        F = np.concatenate([F[~sel], child])
+        mesh.F = F
+    assert np.allclose(mesh.V, np.array(V), rtol=0, atol=1e-15)
+    assert spherical_area(mesh.V, F).sum() == pytest.approx(4 * np.pi, rel=1e-12)
+
+
+def thin_pad_grasp(rng):
+    """Two pads as a parallel gripper's fingers make them on a small object: 3-8 cm apart,
+    e_n 0.4-3 mm (thin cones), tilted by a few degrees, centre of mass off the grasp line."""
+    w = rng.uniform(0.015, 0.04)
+    a = rng.normal(size=3)
+    a /= np.linalg.norm(a)
+    mid = rng.normal(scale=0.03, size=3)
+    p = np.stack([mid - w * a, mid + w * a]) + rng.normal(scale=0.003, size=(2, 3))
+    n = np.stack([a, -a]) + rng.normal(scale=0.05, size=(2, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    e = rng.uniform(0.0004, 0.003, size=2)
+    c = mid + rng.normal(scale=0.015, size=3)
+    return p, n, e, c
+
+
+@pytest.mark.parametrize("gws", ["linf", "l1"])
+def test_compiled_radial_function_on_thin_pads_against_the_general_solver(gws):
+    # the compiled closed form against the general solver's radial function (smoothed dual
+    # and exact KKT polish), on pads like the Franka hand's: 8 grasps x 16 directions
+    rng = np.random.default_rng(62)
+    dirs = fibonacci(16)
+    for _ in range(8):
+        p, n, e, c = thin_pad_grasp(rng)
+        rho, _, _ = radial_at(p, n, e, c, dirs, gws == "l1")
+        for d, r in zip(dirs, rho):
+            assert r == pytest.approx(general.radial_value(p, n, e, c, MU, FMAX, gws == "l1", d), rel=1e-8)
+
+
+@pytest.mark.parametrize("gws", ["linf", "l1"])
+def test_two_finger_bracket_against_dense_sampling(gws):
+    # brute force: the radial function on 20,000 directions (a Fibonacci sphere) never falls
+    # below the proven q_lower, and q (an exact radial value) lies within the bracket's
+    # width of the least sampled value; the general solver's bracket overlaps
+    rng = np.random.default_rng(63)
+    dense = fibonacci(20000)
+    for k in range(6):
+        p, n, e, c = thin_pad_grasp(rng) if k % 2 else random_grasp(rng, 2)
+        found = twofinger.solve(p, n, e, c, MU, FMAX, gws == "l1", 1e-6)
+        if found is None:  # left to the general solver (tested above)
+            continue
+        q, q_lower, q_upper, u, reason = found
+        rho, _, _ = radial_at(p, n, e, c, dense, gws == "l1")
+        assert rho.min() >= q_lower * (1 - 1e-12)
+        assert q <= rho.min() * (1 + 1e-6)
+        ref = general_quality(p, n, e, c, gws == "l1")
+        assert q_lower <= ref.q_upper * (1 + 1e-9) and ref.q_lower <= q_upper * (1 + 1e-9)

@@ -4,7 +4,7 @@
 With two fingers the zero-moment condition leaves, for a net force ``t u`` along a fixed
 direction ``u``, two unknowns (a squeeze ``s`` along the line of the contacts and a split
 ``sig`` of the torsion), so ``rho(u) = max{t : t u in W_int}`` is a 3-variable second-order
-cone program, solved here exactly for hundreds of directions in one batch of numpy calls.
+cone program, solved here exactly, direction by direction in one compiled kernel.
 
 With ``x = (t, s, sig)`` (f_max = 1, lengths scaled to the grasp) every finger quantity is
 linear in ``x``: finger ``i``'s local vector ``y_i = (f_n, f_t . t1, f_t . t2, tau / e_n) =
@@ -33,11 +33,16 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import nnls
 
+from ...compiled import kernel
 from ...frames import cross_rows, tangent_basis
 from ...tolerances import TINY
 
-#: Newton steps polishing the two-cone roots after the closed form.
+#: Newton steps polishing the two-cone roots after the closed form; a root still off by
+#: more than ROOT_TOL (relative to the polynomial's coefficients) gets up to POLISH_STEPS
+#: more, in a copy kept where they bring it within ROOT_TOL.
 NEWTON_STEPS = 1
+POLISH_STEPS = 6
+ROOT_TOL = 1e-13
 #: Constraint violation (relative to the finger's force scale) a candidate may have and
 #: still count as feasible: rounding, amplified where a finger's cone is thin (small e_n)
 #: and two cones meet almost tangentially (a near-double root).
@@ -58,7 +63,7 @@ class Pair:
     contact, contacts that coincide, or both normals orthogonal to the contacts' line).
     """
 
-    __slots__ = ("Yt", "Yt_flat", "Ys", "Ps", "PsT", "Pi", "E", "Et", "mu", "l1", "length", "f_max")
+    __slots__ = ("Yt", "Yt_flat", "Ys", "Ps", "Pi", "E", "mu", "l1", "length", "f_max")
 
     def __init__(self, Yt, Ys, mu, l1, length, f_max):
         self.Yt, self.Ys, self.mu, self.l1, self.length, self.f_max = Yt, Ys, mu, l1, length, f_max
@@ -68,8 +73,7 @@ class Pair:
         YsT = np.swapaxes(Ys, 1, 2)
         self.Ps = np.linalg.solve(YsT @ Ys, YsT)
         self.Pi = np.eye(4)[None] - Ys @ self.Ps
-        self.E = np.linalg.svd(Ys, full_matrices=True)[0][:, :, 2:]
-        self.PsT, self.Et = np.swapaxes(self.Ps, 1, 2).copy(), np.swapaxes(self.E, 1, 2).copy()
+        self.E = np.ascontiguousarray(np.linalg.svd(Ys, full_matrices=True)[0][:, :, 2:])
 
 
 def make_pair(points, normals, e_n, center, mu, f_max, l1):
@@ -112,13 +116,6 @@ def make_pair(points, normals, e_n, center, mu, f_max, l1):
     return Pair(Yt, Ys, float(mu), bool(l1), length, float(f_max))
 
 
-def _trig1_roots(P, Q, S):
-    """Both phi (..., 2) with P cos + Q sin + S = 0 (NaN where none)."""
-    w = np.arccos(-S / np.hypot(P, Q))
-    base = np.arctan2(Q, P)
-    return np.stack([base + w, base - w], axis=-1)
-
-
 def radial_values(pr, U):
     """Radial function of W_int along the unit rows of U (N, 3).
 
@@ -132,117 +129,219 @@ def radial_values(pr, U):
         False where a cone degenerates along u (its rays cannot be parametrised there; a
         grasp's symmetry axis, for instance): rho is then only a lower bound.
     """
-    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        return _radial_values(pr, U)
+    U = np.ascontiguousarray(U, dtype=np.float64)
+    rho, x, valid = np.empty(len(U)), np.empty((len(U), 3)), np.empty(len(U), dtype=np.bool_)
+    _radial_kernel(U, pr.Yt_flat, pr.Ys, pr.Pi, pr.E, pr.Ps, pr.mu, pr.l1, pr.f_max, rho, x, valid)
+    return rho, x, valid
 
 
-def _radial_values(pr, U):
-    N, mu = len(U), pr.mu
-    Y = np.empty((N, 2, 4, 3))
-    yt = (U @ pr.Yt_flat).reshape(N, 2, 4)  # the t-columns (u-dependent)
-    Y[..., 0] = yt
-    Y[..., 1:] = pr.Ys
-    # boundary rays of each cone: y = (1, mu w), w on the circle nu0 + mu nu'.w = 0, |w| = 1,
-    # nu the normal of the image of Y in R^4; then x = M y. With the constant columns Ys:
-    # wt = Pi yt (yt's part off their span), nu = wt turned by 90 degrees in that span's
-    # complement, t = wt.y / |wt|^2 and (s, sig) = Ps (y - yt t).
-    wt = (pr.Pi @ yt[..., None])[..., 0]
-    we = (pr.Et @ wt[..., None])[..., 0]  # (N, 2, 2): coordinates in the complement
-    nu = (pr.E @ np.stack([-we[..., 1], we[..., 0]], axis=-1)[..., None])[..., 0]
-    w2 = (wt * wt).sum(-1)
-    nup = nu[..., 1:]
-    nn = np.sqrt((nup * nup).sum(-1))
-    nh = nup / nn[..., None]
-    h = -nu[..., 0] / (mu * nn)
-    rad = np.sqrt(1.0 - h * h)  # NaN where the cone is only its apex (|h| > 1)
-    B = tangent_basis(nh.reshape(-1, 3)).reshape(N, 2, 3, 2)
-    b1, b2 = B[..., 0], B[..., 1]
-    valid = (w2 > 1e-24 * (yt * yt).sum(-1)).all(axis=1)
-    # terms y_j (N, 2, 3 terms, 4): (1, mu h nh), (0, mu rad b1), (0, mu rad b2)
-    Yj = np.zeros((N, 2, 3, 4))
-    Yj[:, :, 0, 0] = 1.0
-    Yj[:, :, 0, 1:] = (mu * h)[..., None] * nh
-    Yj[:, :, 1, 1:] = (mu * rad)[..., None] * b1
-    Yj[:, :, 2, 1:] = (mu * rad)[..., None] * b2
-    xt = (Yj @ wt[..., None])[..., 0] / w2[..., None]  # (N, 2, 3)
-    Xs = (Yj - xt[..., None] * yt[:, :, None, :]) @ pr.PsT  # (N, 2, 3, 2)
-    X = np.empty((N, 2, 3, 3))  # terms (1, cos, sin) x components (t, s, sig)
-    X[..., 0] = xt
-    X[..., 1:] = Xs
-    X = X.reshape(2 * N, 3, 3)
-    a = Y[:, :, 0, :]  # (N, 2, 3): normal-force rows
-    aT = np.repeat(np.swapaxes(a, 1, 2), 2, axis=0)  # (2N, 3, 2)
-    den = X @ aT  # (2N, 3 terms, 2 fingers)
-    num = X[:, :, 0]
-    if pr.l1:
-        d = den.sum(2)
-        P = (num[:, 2] * d[:, 0] - num[:, 0] * d[:, 2])[:, None]
-        Q = (num[:, 0] * d[:, 1] - num[:, 1] * d[:, 0])[:, None]
-        S = (num[:, 2] * d[:, 1] - num[:, 1] * d[:, 2])[:, None]
-    else:
-        kink = den[:, :, 0] - den[:, :, 1]
-        A, B, C = num[:, 0, None], num[:, 1, None], num[:, 2, None]
-        D, E, F = den[:, 0], den[:, 1], den[:, 2]
-        P = np.concatenate([C * D - A * F, kink[:, 1, None]], axis=1)
-        Q = np.concatenate([A * E - B * D, kink[:, 2, None]], axis=1)
-        S = np.concatenate([C * E - B * F, kink[:, 0, None]], axis=1)
-    phi = _trig1_roots(P, Q, S).reshape(N, -1)  # cone 1's then cone 2's angles
-    if not pr.l1:
-        # on its own cone a finger's normal force is f_max throughout, so of that piece's two
-        # critical rays the first is the maximum of t, the second its minimum: never optimal
-        phi = phi[:, _LINF_KEEP]
-    k1 = phi.shape[1] // 2
-    phi = np.concatenate([phi, _two_cone_roots(mu, X[0::2], Y[:, 1])], axis=1)
-    Xn = X.reshape(N, 2, 3, 3)
-    cone = np.zeros(phi.shape[1], dtype=np.int64)  # the cone whose boundary each angle is on
-    cone[k1:2 * k1] = 1
-    Xk = Xn[:, cone]  # (N, K, 3 terms, 3)
-    rays = Xk[:, :, 0] + np.cos(phi)[..., None] * Xk[:, :, 1] + np.sin(phi)[..., None] * Xk[:, :, 2]
-    # every constraint at every candidate ray
-    yy = rays @ Y.transpose(0, 3, 1, 2).reshape(N, 3, 8)  # (N, K, 8)
-    fn = yy[:, :, 0::4]
-    zz = np.sqrt((yy * yy) @ _FRICTION_ROWS)  # (N, K, 2): |friction part| per finger
-    tolr = FEAS_TOL * (np.abs(fn) + zz)
-    feas = ((fn >= -tolr) & (zz <= mu * fn + tolr)).all(2)
-    norm = fn.sum(2) if pr.l1 else fn.max(2)
-    ratio = rays[:, :, 0] / norm
-    ratio = np.where(feas & (norm > 0.0) & np.isfinite(ratio), ratio, -np.inf)
-    k = np.argmax(ratio, axis=1)
-    idx = np.arange(N)
-    best = ratio[idx, k]
-    pos = best > 0.0
-    rho = np.where(pos, best, 0.0)
-    xbest = np.where(pos[:, None], rays[idx, k] / np.where(pos, norm[idx, k], 1.0)[:, None], 0.0)
-    return pr.f_max * rho, xbest, valid
+# The closed form runs direction by direction in compiled code (`softgrasp_cli.compiled`):
+# a few hundred directions a round, each a few hundred flops, where numpy's per-call cost
+# would dominate. Divisions that may meet a zero go through true_divide: IEEE inf and NaN,
+# which the feasibility checks reject, where Python's division would raise.
+_div = np.true_divide
 
 
-def _two_cone_roots(mu, X, Yo):
-    """phi (N, 4) on cone 1's boundary rays X (N, 3 terms, 3) where cone 2 (rows Yo (N, 4, 3))
-    is met: the roots of a second-degree trigonometric polynomial in phi, a quartic in
+@kernel
+def _radial_kernel(U, Yt_flat, Ys, Pi, E, Ps, mu, l1, f_max, rho, xbest, valid):
+    """`radial_values` into rho (N,), xbest (N, 3) and valid (N,)."""
+    Y = np.empty((2, 4, 3))  # finger i's local vector y_i = Y[i] x
+    X = np.empty((2, 3, 3))  # cone i's boundary rays: terms (1, cos, sin) x (t, s, sig)
+    wt, nu, Yj = np.empty(4), np.empty(4), np.empty((3, 4))
+    den = np.empty((3, 2))
+    phi, cone = np.empty((18, 2)), np.empty(18, dtype=np.int64)  # (cos, sin) of each angle
+    V, p, polished = np.empty((3, 4)), np.empty((3, 3)), np.empty(4)  # for _two_cone_roots
+    for n in range(U.shape[0]):
+        ok = True
+        for i in range(2):
+            for r in range(4):
+                k = 4 * i + r
+                Y[i, r, 0] = U[n, 0] * Yt_flat[0, k] + U[n, 1] * Yt_flat[1, k] + U[n, 2] * Yt_flat[2, k]
+                Y[i, r, 1], Y[i, r, 2] = Ys[i, r, 0], Ys[i, r, 1]
+            # boundary rays y = (1, mu w), w on the circle nu0 + mu nu'.w = 0, |w| = 1, nu the
+            # normal of the image of Y in R^4; then x = M y. With the constant columns Ys: wt
+            # = Pi yt (yt's part off their span), nu = wt turned by 90 degrees in that span's
+            # complement (basis E), t = wt.y / |wt|^2 and (s, sig) = Ps (y - yt t)
+            w2, yt2, we0, we1 = 0.0, 0.0, 0.0, 0.0
+            for r in range(4):
+                s = 0.0
+                for c in range(4):
+                    s += Pi[i, r, c] * Y[i, c, 0]
+                wt[r] = s
+                w2 += s * s
+                yt2 += Y[i, r, 0] * Y[i, r, 0]
+            for r in range(4):
+                we0 += E[i, r, 0] * wt[r]
+                we1 += E[i, r, 1] * wt[r]
+            for r in range(4):
+                nu[r] = E[i, r, 0] * -we1 + E[i, r, 1] * we0
+            if not w2 > 1e-24 * yt2:
+                ok = False
+            nn = np.sqrt(nu[1] * nu[1] + nu[2] * nu[2] + nu[3] * nu[3])
+            hx, hy, hz = _div(nu[1], nn), _div(nu[2], nn), _div(nu[3], nn)
+            h = _div(-nu[0], mu * nn)
+            rad = np.sqrt(1.0 - h * h)  # NaN where the cone is only its apex (|h| > 1)
+            # the tangent basis (b1, b2) of nh (frames.tangent_basis)
+            sgn = 1.0 if hz >= 0.0 else -1.0
+            a = _div(-1.0, sgn + hz)
+            b = hx * hy * a
+            mh, mr = mu * h, mu * rad
+            Yj[0, 0], Yj[0, 1], Yj[0, 2], Yj[0, 3] = 1.0, mh * hx, mh * hy, mh * hz
+            Yj[1, 0], Yj[1, 1] = 0.0, mr * (1.0 + sgn * hx * hx * a)
+            Yj[1, 2], Yj[1, 3] = mr * (sgn * b), mr * (-sgn * hx)
+            Yj[2, 0], Yj[2, 1], Yj[2, 2], Yj[2, 3] = 0.0, mr * b, mr * (sgn + hy * hy * a), mr * -hy
+            for j in range(3):
+                s = 0.0
+                for r in range(4):
+                    s += Yj[j, r] * wt[r]
+                xt = _div(s, w2)
+                X[i, j, 0] = xt
+                for k in range(2):
+                    s = 0.0
+                    for r in range(4):
+                        s += (Yj[j, r] - xt * Y[i, r, 0]) * Ps[i, k, r]
+                    X[i, j, 1 + k] = s
+        valid[n] = ok
+        # the candidate angles on each cone (module docstring)
+        m = 0
+        for i in range(2):
+            for j in range(3):
+                for f in range(2):
+                    den[j, f] = X[i, j, 0] * Y[f, 0, 0] + X[i, j, 1] * Y[f, 0, 1] + X[i, j, 2] * Y[f, 0, 2]
+            A, B, C = X[i, 0, 0], X[i, 1, 0], X[i, 2, 0]
+            if l1:
+                d0, d1, d2 = den[0, 0] + den[0, 1], den[1, 0] + den[1, 1], den[2, 0] + den[2, 1]
+                c0, s0, c1, s1 = _trig1_roots(C * d0 - A * d2, A * d1 - B * d0, C * d1 - B * d2)
+                phi[m, 0], phi[m, 1], phi[m + 1, 0], phi[m + 1, 1] = c0, s0, c1, s1
+                cone[m], cone[m + 1] = i, i
+                m += 2
+                continue
+            for f in range(2):
+                c0, s0, c1, s1 = _trig1_roots(C * den[0, f] - A * den[2, f], A * den[1, f] - B * den[0, f],
+                                              C * den[1, f] - B * den[2, f])
+                phi[m, 0], phi[m, 1], cone[m] = c0, s0, i
+                m += 1
+                # on its own cone a finger's normal force is f_max throughout, so of that
+                # piece's two critical rays the first is the maximum of t, the second its
+                # minimum: never optimal
+                if f != i:
+                    phi[m, 0], phi[m, 1], cone[m] = c1, s1, i
+                    m += 1
+            c0, s0, c1, s1 = _trig1_roots(den[1, 0] - den[1, 1], den[2, 0] - den[2, 1], den[0, 0] - den[0, 1])
+            phi[m, 0], phi[m, 1], phi[m + 1, 0], phi[m + 1, 1] = c0, s0, c1, s1
+            cone[m], cone[m + 1] = i, i
+            m += 2
+        m = _two_cone_roots(mu, X, Y, phi, cone, m, V, p, polished)
+        # the best feasible ratio t / N(x) over the candidate rays: every constraint is
+        # checked where the ratio would be the best so far
+        best = -np.inf
+        for k in range(m):
+            cph, sph = phi[k, 0], phi[k, 1]
+            if cph != cph:  # no such angle (NaN)
+                continue
+            i = cone[k]
+            t = X[i, 0, 0] + cph * X[i, 1, 0] + sph * X[i, 2, 0]
+            s = X[i, 0, 1] + cph * X[i, 1, 1] + sph * X[i, 2, 1]
+            g = X[i, 0, 2] + cph * X[i, 1, 2] + sph * X[i, 2, 2]
+            fn0 = t * Y[0, 0, 0] + s * Y[0, 0, 1] + g * Y[0, 0, 2]
+            fn1 = t * Y[1, 0, 0] + s * Y[1, 0, 1] + g * Y[1, 0, 2]
+            norm = fn0 + fn1 if l1 else (fn0 if fn0 >= fn1 else fn1)
+            ratio = _div(t, norm)
+            if not (norm > 0.0 and np.isfinite(ratio) and ratio > best):
+                continue
+            feas = True
+            for f in range(2):
+                v0 = fn0 if f == 0 else fn1
+                v1 = t * Y[f, 1, 0] + s * Y[f, 1, 1] + g * Y[f, 1, 2]
+                v2 = t * Y[f, 2, 0] + s * Y[f, 2, 1] + g * Y[f, 2, 2]
+                v3 = t * Y[f, 3, 0] + s * Y[f, 3, 1] + g * Y[f, 3, 2]
+                zz = np.sqrt(v1 * v1 + v2 * v2 + v3 * v3)
+                tolr = FEAS_TOL * (np.abs(v0) + zz)
+                if not (v0 >= -tolr and zz <= mu * v0 + tolr):
+                    feas = False
+            if feas:
+                best = ratio
+                xbest[n, 0], xbest[n, 1], xbest[n, 2] = t / norm, s / norm, g / norm
+        if best > 0.0:
+            rho[n] = f_max * best
+        else:
+            rho[n] = 0.0
+            xbest[n, 0], xbest[n, 1], xbest[n, 2] = 0.0, 0.0, 0.0
+
+
+@kernel
+def _trig1_roots(P, Q, S):
+    """(cos, sin) of both phi with P cos + Q sin + S = 0 (NaN where none): phi = beta +- w
+    with (cos, sin) beta = (P, Q) / hypot(P, Q) and cos w = -S / hypot(P, Q)."""
+    R = np.hypot(P, Q)
+    cb, sb, cw = _div(P, R), _div(Q, R), _div(-S, R)
+    sw = np.sqrt((1.0 - cw) * (1.0 + cw))
+    return cb * cw - sb * sw, sb * cw + cb * sw, cb * cw + sb * sw, sb * cw - cb * sw
+
+
+@kernel
+def _two_cone_roots(mu, X, Y, phi, cone, m, V, p, polished):
+    """Append to phi, from index m, the angles on cone 1's boundary rays X[0] (3 terms, 3)
+    where cone 2 (rows Y[1] (4, 3)) is met (their entries of cone: 0); returns the new count.
+    V (3, 4), p (3, 3) and polished (4,) are scratch space.
+
+    They are the roots of a second-degree trigonometric polynomial in phi, a quartic in
     tan((phi - PHI0) / 2) solved in closed form and polished by Newton's method. A complex
     root gives its real part (a candidate that the feasibility check then judges), so none
-    is lost; the fixed turn PHI0 keeps the quartic's degree unless a root lies at PHI0 + pi."""
-    V = X @ np.swapaxes(Yo, 1, 2)  # (N, 3 terms, 4): cone 2's local vector along the rays
-    p = (V * np.array([-mu * mu, 1.0, 1.0, 1.0])) @ np.swapaxes(V, 1, 2)  # |V'|^2 - mu^2 V0^2
-    c0 = p[:, 0, 0] + 0.5 * (p[:, 1, 1] + p[:, 2, 2])
-    a1, b1 = 2.0 * p[:, 0, 1], 2.0 * p[:, 0, 2]
-    a2, b2 = 0.5 * (p[:, 1, 1] - p[:, 2, 2]), p[:, 1, 2]
+    is lost; the fixed turn PHI0 keeps the quartic's degree unless a root lies at PHI0 + pi.
+    """
+    for j in range(3):  # V: cone 2's local vector along cone 1's rays
+        for r in range(4):
+            V[j, r] = X[0, j, 0] * Y[1, r, 0] + X[0, j, 1] * Y[1, r, 1] + X[0, j, 2] * Y[1, r, 2]
+    for j in range(3):  # p: |V'|^2 - mu^2 V0^2
+        for k in range(3):
+            p[j, k] = V[j, 0] * (-mu * mu) * V[k, 0] + V[j, 1] * V[k, 1] + V[j, 2] * V[k, 2] + V[j, 3] * V[k, 3]
+    c0 = p[0, 0] + 0.5 * (p[1, 1] + p[2, 2])
+    a1, b1 = 2.0 * p[0, 1], 2.0 * p[0, 2]
+    a2, b2 = 0.5 * (p[1, 1] - p[2, 2]), p[1, 2]
     # in psi = phi - PHI0: c0 + c1 cos psi + s1 sin psi + c2 cos 2psi + s2 sin 2psi
-    co = np.empty((len(p), 5, 1))
-    co[:, 0, 0] = c0
-    co[:, 1, 0] = c1 = a1 * _C1 + b1 * _S1
-    co[:, 2, 0] = s1 = b1 * _C1 - a1 * _S1
-    co[:, 3, 0] = c2 = a2 * _C2 + b2 * _S2
-    co[:, 4, 0] = s2 = b2 * _C2 - a2 * _S2
-    coef = np.stack([c0 - c1 + c2, 2.0 * s1 - 4.0 * s2, 2.0 * c0 - 6.0 * c2, 2.0 * s1 + 4.0 * s2, c0 + c1 + c2], axis=1)
-    x = 2.0 * np.arctan(_quartic_real_parts(coef))
-    for _ in range(NEWTON_STEPS):
-        cx, sx = np.cos(x), np.sin(x)
-        c2x, s2x = cx * cx - sx * sx, 2.0 * sx * cx
-        f = co[:, 0] + co[:, 1] * cx + co[:, 2] * sx + co[:, 3] * c2x + co[:, 4] * s2x
-        df = co[:, 2] * cx - co[:, 1] * sx + 2.0 * (co[:, 4] * c2x - co[:, 3] * s2x)
-        x = x - np.clip(np.where(df != 0.0, f / df, 0.0), -0.2, 0.2)
-    return x + PHI0
+    c1, s1 = a1 * _C1 + b1 * _S1, b1 * _C1 - a1 * _S1
+    c2, s2 = a2 * _C2 + b2 * _S2, b2 * _C2 - a2 * _S2
+    roots = _quartic_roots(c0 - c1 + c2, 2.0 * s1 - 4.0 * s2, 2.0 * c0 - 6.0 * c2, 2.0 * s1 + 4.0 * s2, c0 + c1 + c2)
+    # a root near PHI0 + pi comes out of the quartic with few digits, and one Newton step
+    # may leave it outside cone 2 by more than FEAS_TOL (the optimum is then missed): such a
+    # root is polished on, and the copy added where Newton converges to a root of the
+    # polynomial (from a complex pair's real part it does not, and nothing is added)
+    scale = np.abs(c0) + np.abs(c1) + np.abs(s1) + np.abs(c2) + np.abs(s2)
+    extra = 0
+    for j in range(4):
+        x = 2.0 * np.arctan(roots[j])
+        for _ in range(NEWTON_STEPS):
+            x = _newton_step(x, c0, c1, s1, c2, s2)
+        phi[m + j, 0], phi[m + j, 1], cone[m + j] = np.cos(x + PHI0), np.sin(x + PHI0), 0
+        if np.abs(_trig2(x, c0, c1, s1, c2, s2)) > ROOT_TOL * scale:
+            y = x
+            for _ in range(POLISH_STEPS):
+                y = _newton_step(y, c0, c1, s1, c2, s2)
+            if np.abs(_trig2(y, c0, c1, s1, c2, s2)) <= ROOT_TOL * scale:
+                polished[extra] = y + PHI0
+                extra += 1
+    for j in range(extra):
+        phi[m + 4 + j, 0], phi[m + 4 + j, 1], cone[m + 4 + j] = np.cos(polished[j]), np.sin(polished[j]), 0
+    return m + 4 + extra
+
+
+@kernel
+def _trig2(x, c0, c1, s1, c2, s2):
+    """c0 + c1 cos x + s1 sin x + c2 cos 2x + s2 sin 2x."""
+    cx, sx = np.cos(x), np.sin(x)
+    return c0 + c1 * cx + s1 * sx + c2 * (cx * cx - sx * sx) + s2 * (2.0 * sx * cx)
+
+
+@kernel
+def _newton_step(x, c0, c1, s1, c2, s2):
+    """x less the Newton step on `_trig2` (clipped to 0.2 rad)."""
+    cx, sx = np.cos(x), np.sin(x)
+    c2x, s2x = cx * cx - sx * sx, 2.0 * sx * cx
+    f = c0 + c1 * cx + s1 * sx + c2 * c2x + s2 * s2x
+    df = s1 * cx - c1 * sx + 2.0 * (s2 * c2x - c2 * s2x)
+    step = f / df if df != 0.0 else 0.0
+    return x - (-0.2 if step < -0.2 else (0.2 if step > 0.2 else step))
 
 
 PHI0 = 1.0
@@ -250,58 +349,76 @@ _C1, _S1, _C2, _S2 = np.cos(PHI0), np.sin(PHI0), np.cos(2 * PHI0), np.sin(2 * PH
 
 
 def _quartic_real_parts(coef):
-    """Real parts (N, 4) of the roots of a4 x^4 + a3 x^3 + a2 x^2 + a1 x + a0 (rows of coef,
-    a4 first), by Ferrari's method in real arithmetic (NaN where a4 = 0).
+    """Real parts (N, 4) of the roots of the quartics of the rows of coef (N, 5), a4 first
+    (`_quartic_roots`)."""
+    coef = np.ascontiguousarray(coef, dtype=np.float64)
+    out = np.empty((len(coef), 4))
+    _quartic_rows(coef, out)
+    return out
+
+
+@kernel
+def _quartic_rows(coef, out):
+    for n in range(coef.shape[0]):
+        out[n, 0], out[n, 1], out[n, 2], out[n, 3] = _quartic_roots(coef[n, 0], coef[n, 1], coef[n, 2], coef[n, 3],
+                                                                    coef[n, 4])
+
+
+@kernel
+def _quartic_roots(a4, a3, a2, a1, a0):
+    """Real parts (4 floats) of the roots of a4 x^4 + a3 x^3 + a2 x^2 + a1 x + a0, by Ferrari's
+    method in real arithmetic (NaN where a4 = 0).
 
     The depressed quartic ``y^4 + p y^2 + q y + r`` factors as ``(y^2 + s y + al)
     (y^2 - s y + be)`` with ``s = sqrt(2 m)``, ``m`` the largest root of the resolvent cubic
     (positive unless q = 0); each quadratic gives its two real roots, or the real part of
     its complex pair twice.
     """
-    a4 = coef[:, 0]
-    b, c, d, e = (coef[:, k] / a4 for k in range(1, 5))
+    b, c, d, e = _div(a3, a4), _div(a2, a4), _div(a1, a4), _div(a0, a4)
     p = c - 0.375 * b * b
-    q = d - 0.5 * b * c + 0.125 * b**3
-    r = e - 0.25 * b * d + b * b * c / 16.0 - 3.0 * b**4 / 256.0
+    q = d - 0.5 * b * c + 0.125 * b ** 3
+    r = e - 0.25 * b * d + b * b * c / 16.0 - 3.0 * b ** 4 / 256.0
     m = _cubic_largest_root(p, 0.25 * p * p - r, -0.125 * q * q)
-    m = np.maximum(m, 0.0)
+    if m < 0.0:  # (NaN stays NaN)
+        m = 0.0
     sq = np.sqrt(2.0 * m)
-    tiny = sq <= 1e-12 * (1.0 + np.abs(p) + np.sqrt(np.abs(r)))
-    qs = np.where(tiny, 0.0, q / np.where(tiny, 1.0, sq))
-    out = np.empty((len(coef), 4))
-    for j, sign in ((0, 1.0), (2, -1.0)):
-        B = sign * sq
-        C = 0.5 * p + m - sign * 0.5 * qs
-        root = np.sqrt(np.maximum(B * B - 4.0 * C, 0.0))
-        out[:, j] = 0.5 * (-B + root)
-        out[:, j + 1] = 0.5 * (-B - root)
-    if tiny.any():  # q = 0: y^4 + p y^2 + r, z = y^2 (a complex z gives its real part, 0)
-        pt, rt = p[tiny], r[tiny]
-        disc = np.sqrt(np.maximum(pt * pt - 4.0 * rt, 0.0))
-        z1 = np.sqrt(np.maximum(0.5 * (-pt + disc), 0.0))
-        z2 = np.sqrt(np.maximum(0.5 * (-pt - disc), 0.0))
-        out[tiny] = np.stack([z1, -z1, z2, -z2], axis=1)
-    return out - 0.25 * b[:, None]
+    if q == 0.0 or sq <= 1e-12 * (1.0 + np.abs(p) + np.sqrt(np.abs(r))):
+        # q = 0: y^4 + p y^2 + r, z = y^2 (a complex z gives its real part, 0); exactly 0,
+        # the resolvent's largest root may be 0 up to rounding, whose square root is not small
+        disc = np.sqrt(_at_least_0(p * p - 4.0 * r))
+        z1, z2 = np.sqrt(_at_least_0(0.5 * (-p + disc))), np.sqrt(_at_least_0(0.5 * (-p - disc)))
+        y0, y1, y2, y3 = z1, -z1, z2, -z2
+    else:
+        qs = _div(q, sq)
+        B, C = sq, 0.5 * p + m - 0.5 * qs
+        root = np.sqrt(_at_least_0(B * B - 4.0 * C))
+        y0, y1 = 0.5 * (-B + root), 0.5 * (-B - root)
+        B, C = -sq, 0.5 * p + m - -0.5 * qs
+        root = np.sqrt(_at_least_0(B * B - 4.0 * C))
+        y2, y3 = 0.5 * (-B + root), 0.5 * (-B - root)
+    shift = 0.25 * b
+    return y0 - shift, y1 - shift, y2 - shift, y3 - shift
 
 
+@kernel
+def _at_least_0(v):
+    """max(v, 0), NaN staying NaN (as numpy's maximum)."""
+    return 0.0 if v < 0.0 else v
+
+
+@kernel
 def _cubic_largest_root(a, b, c):
-    """The largest real root of m^3 + a m^2 + b m + c (arrays)."""
+    """The largest real root of m^3 + a m^2 + b m + c."""
     P = b - a * a / 3.0
-    Q = 2.0 * a**3 / 27.0 - a * b / 3.0 + c
-    D = 0.25 * Q * Q + P**3 / 27.0
-    sD = np.sqrt(np.maximum(D, 0.0))
-    one = np.cbrt(-0.5 * Q + sD) + np.cbrt(-0.5 * Q - sD)
-    Pn = np.where(D > 0.0, -1.0, np.minimum(P, -TINY))  # D <= 0 needs P < 0
-    arg = np.clip(1.5 * Q / Pn * np.sqrt(-3.0 / Pn), -1.0, 1.0)
-    three = 2.0 * np.sqrt(-Pn / 3.0) * np.cos(np.arccos(arg) / 3.0)
-    return np.where(D > 0.0, one, three) - a / 3.0
-
-
-#: linf critical angles kept: per cone (piece 1, piece 2, kink) x (root 0, root 1), less the
-#: own piece's second root (cone 1: piece 1, cone 2: piece 2).
-_LINF_KEEP = np.array([0, 2, 3, 4, 5, 6, 7, 8, 10, 11])
-_FRICTION_ROWS = np.zeros((8, 2))
-_FRICTION_ROWS[1:4, 0] = _FRICTION_ROWS[5:8, 1] = 1.0
+    Q = 2.0 * a ** 3 / 27.0 - a * b / 3.0 + c
+    D = 0.25 * Q * Q + P ** 3 / 27.0
+    if D > 0.0:
+        sD = np.sqrt(D)
+        return np.cbrt(-0.5 * Q + sD) + np.cbrt(-0.5 * Q - sD) - a / 3.0
+    Pn = P if P < -TINY or P != P else -TINY  # D <= 0 needs P < 0
+    arg = 1.5 * Q / Pn * np.sqrt(-3.0 / Pn)
+    arg = -1.0 if arg < -1.0 else (1.0 if arg > 1.0 else arg)
+    return 2.0 * np.sqrt(-Pn / 3.0) * np.cos(np.arccos(arg) / 3.0) - a / 3.0
 
 
 def weight_along(pr, a):

@@ -22,10 +22,12 @@ from __future__ import annotations
 import numpy as np
 
 from . import tiling
+from ...compiled import kernel
 from ...frames import cross_rows, tangent_basis
 from ...reasons import Reason
 from ...tolerances import TINY
 from .radial import make_pair, radial_values, verify
+from .tiling import split_into
 
 #: Predicted shrink of a triangle's shortfall per split (a quarter for a smooth surface; a
 #: little more, so that a round seldom leaves a few triangles for the next).
@@ -87,9 +89,13 @@ def _hexagon(u, r, basis=None):
 
 
 def _basis(u):
-    """The tangent basis (b1, b2) about the unit vector u (3,) that hexagons and models use."""
-    B = tangent_basis(u[None])[0]
-    return B[:, 0], B[:, 1]
+    """The tangent basis (b1, b2) about the unit vector u (3,) that hexagons and models use:
+    `frames.tangent_basis`, on Python floats (the same operations, a tenth of the time)."""
+    x, y, z = float(u[0]), float(u[1]), float(u[2])
+    sgn = 1.0 if z >= 0.0 else -1.0
+    a = -1.0 / (sgn + z)
+    b = x * y * a
+    return np.array([1.0 + sgn * x * x * a, sgn * b, -sgn * x]), np.array([b, sgn + y * y * a, -y])
 
 
 _HEX = np.concatenate([np.zeros((1, 2)), np.stack([np.cos(np.arange(6) * np.pi / 3), np.sin(np.arange(6) * np.pi / 3)], axis=1)])
@@ -99,7 +105,8 @@ _HEX_FIT = np.linalg.pinv(np.stack([np.ones(7), _HEX[:, 0], _HEX[:, 1], 0.5 * _H
 
 class _Basin:
     """A local minimum under search: hexagon centre and radius, and the quadratic model of
-    rho fitted to the last hexagon (in gnomonic coordinates about its centre)."""
+    rho fitted to the last hexagon (in gnomonic coordinates about its centre; `_split_levels`
+    evaluates it)."""
 
     __slots__ = ("centre", "radius", "model", "low", "basis")
 
@@ -137,13 +144,13 @@ class _Basin:
         b1, b2 = self.basis
         self.low = float(vals.min())
         tr = np.tan(r)
-        H = np.array([[c[3], c[4]], [c[4], c[5]]])
-        bowl = H[0, 0] > 0.0 and H[0, 0] * H[1, 1] - H[0, 1] ** 2 > 0.0
+        h00, h01, h11 = float(c[3]), float(c[4]), float(c[5])  # the Hessian
+        det = h00 * h11 - h01 * h01
+        bowl = h00 > 0.0 and det > 0.0
         self.model = (u, b1, b2, c, trust * r) if bowl else None
         step = None
         if bowl:
-            det = H[0, 0] * H[1, 1] - H[0, 1] ** 2
-            step = -np.array([H[1, 1] * c[1] - H[0, 1] * c[2], H[0, 0] * c[2] - H[0, 1] * c[1]]) / det
+            step = np.array([-((h11 * c[1] - h01 * c[2]) / det), -((h00 * c[2] - h01 * c[1]) / det)])
             if np.hypot(*step) > tr:
                 step = None  # the minimum lies beyond the points fitted: not trusted
             else:
@@ -154,21 +161,9 @@ class _Basin:
         else:
             radius = min(max(STENCIL_SHRINK * r, 2.0 * float(np.arctan(np.hypot(*step)))), r, self.radius)
         v = u + step[0] * b1 + step[1] * b2
-        self.centre = v / np.linalg.norm(v)
+        self.centre = v / np.sqrt(v @ v)
         self.radius = radius
         self.basis = _basis(self.centre)
-
-    def predict(self, D):
-        """Model values at the unit rows of D (k, 3), NaN outside its trust angle."""
-        if self.model is None:
-            return np.full(len(D), np.nan)
-        u, b1, b2, c, trust = self.model
-        w = D @ u
-        if w.max() <= np.cos(trust):  # none within reach (the common case far away)
-            return np.full(len(D), np.nan)
-        x, y = (D @ b1) / w, (D @ b2) / w
-        val = c[0] + c[1] * x + c[2] * y + 0.5 * c[3] * x * x + c[4] * x * y + 0.5 * c[5] * y * y
-        return np.where(w > np.cos(trust), val, np.nan)
 
 
 def _add_basins(basins, tiles, rho, span):
@@ -183,11 +178,7 @@ def _add_basins(basins, tiles, rho, span):
         cand = cand[((tiles.V[cand] @ C.T) <= reach).all(axis=1)]
     if not len(cand):
         return
-    # local minima of the tiling: no triangle holds a lower vertex
-    vals = rho[tiles.F]
-    higher = np.zeros(len(rho), dtype=bool)
-    higher[tiles.F[vals > vals.min(axis=1, keepdims=True)]] = True
-    cand = cand[~higher[cand]]
+    cand = cand[tiling.local_minima(rho, tiles.F)[cand]]
     for j in cand[np.argsort(rho[cand], kind="stable")]:
         if len(basins) >= BASINS:
             return
@@ -210,31 +201,70 @@ def _split_short(tiles, rho, sel, dist, basins, q_pred, aim, budget):
     basin's model where one reaches (never below the model's minimum), else by the mean of
     its edge's ends less MID_DIP of the parent's shortfall.
     """
-    target = q_pred * (1.0 - aim)
+    sel = np.ascontiguousarray(sel, dtype=np.int64)
     sag = np.maximum(rho[sel].min(axis=1) - dist, 0.0)
-    pred = rho
-    out = []
+    tiles.reserve(max(budget - tiles.n, 0))
+    pred = np.empty(len(tiles.buffer))
+    pred[:tiles.n] = rho
+    models = [b.model for b in basins if b.model is not None]
+    M = np.array([np.concatenate([u, b1, b2, c, [np.cos(trust)]]) for u, b1, b2, c, trust in models]).reshape(-1, 16)
+    out = np.empty((4 * MAX_DEPTH * (budget // 3 + 1), 3), dtype=np.int64)
+    tiles.n, tiles.n_keys, n_out = _split_levels(tiles.buffer, tiles.n, tiles.edge_keys, tiles.edge_mids, tiles.n_keys,
+                                                 sel, sag, pred, M, q_pred, q_pred * (1.0 - aim), budget, out)
+    return None if n_out < 0 else out[:n_out]
+
+
+@kernel
+def _split_levels(V, n, keys, kmids, nk, sel, sag, pred, M, q_pred, target, budget, out):
+    """`_split_short` on the tiling's arrays (`tiling.split_into`), predictions in pred
+    (rows of M: a basin model's centre, b1, b2, coefficients and cosine of its reach).
+    Returns the new (n, nk) and the count of triangles written to out (-1: past budget)."""
+    n_out = 0
     for _level in range(MAX_DEPTH):
-        if len(tiles.V) + 3 * len(sel) > budget:
-            return None
-        child, mids, ends = tiles.split(sel)
-        guess = 0.5 * (pred[ends[:, 0]] + pred[ends[:, 1]]) - MID_DIP * np.tile(sag, 3)
-        D = tiles.V[mids]
-        for b in basins:
-            m = b.predict(D)
-            guess = np.where(np.isnan(m), guess, np.maximum(m, q_pred))
-        grown = np.empty(len(tiles.V))
-        grown[: len(pred)] = pred
-        grown[mids] = guess
-        pred = grown
-        sag = np.tile(SAG_DECAY * sag, 4)
-        short = pred[child].min(axis=1) - sag < target
-        out.append(child[~short])
-        sel, sag = child[short], sag[short]
-        if not len(sel):
+        k = sel.shape[0]
+        if n + 3 * k > budget:
+            return n, nk, -1
+        child, mids = np.empty((4 * k, 3), dtype=np.int64), np.empty(3 * k, dtype=np.int64)
+        n, nk = split_into(V, n, keys, kmids, nk, sel, child, mids)
+        guess = np.empty(3 * k)
+        for j in range(3):
+            for t in range(k):
+                e = j * k + t
+                g = 0.5 * (pred[sel[t, j]] + pred[sel[t, (j + 1) % 3]]) - MID_DIP * sag[t]
+                d0, d1, d2 = V[mids[e], 0], V[mids[e], 1], V[mids[e], 2]
+                for b in range(M.shape[0]):  # in gnomonic coordinates about the centre
+                    w = d0 * M[b, 0] + d1 * M[b, 1] + d2 * M[b, 2]
+                    if w > M[b, 15]:
+                        x = (d0 * M[b, 3] + d1 * M[b, 4] + d2 * M[b, 5]) / w
+                        y = (d0 * M[b, 6] + d1 * M[b, 7] + d2 * M[b, 8]) / w
+                        val = (M[b, 9] + M[b, 10] * x + M[b, 11] * y + 0.5 * M[b, 12] * x * x + M[b, 13] * x * y
+                               + 0.5 * M[b, 14] * y * y)
+                        if val == val:
+                            g = val if val > q_pred else q_pred
+                guess[e] = g
+        for e in range(3 * k):  # a midpoint met twice takes its last guess
+            pred[mids[e]] = guess[e]
+        short = np.empty(4 * k, dtype=np.int64)
+        n_short = 0
+        for c in range(4 * k):
+            low = min(min(pred[child[c, 0]], pred[child[c, 1]]), pred[child[c, 2]])
+            if low - SAG_DECAY * sag[c % k] < target:
+                short[n_short] = c
+                n_short += 1
+            else:
+                out[n_out, 0], out[n_out, 1], out[n_out, 2] = child[c, 0], child[c, 1], child[c, 2]
+                n_out += 1
+        sel, sag_next = np.empty((n_short, 3), dtype=np.int64), np.empty(n_short)
+        for i in range(n_short):
+            sel[i, 0], sel[i, 1], sel[i, 2] = child[short[i], 0], child[short[i], 1], child[short[i], 2]
+            sag_next[i] = SAG_DECAY * sag[short[i] % k]
+        sag = sag_next
+        if n_short == 0:
             break
-    out.append(sel)
-    return None if len(tiles.V) > budget else np.concatenate(out)
+    for t in range(sel.shape[0]):
+        out[n_out, 0], out[n_out, 1], out[n_out, 2] = sel[t, 0], sel[t, 1], sel[t, 2]
+        n_out += 1
+    return n, nk, (-1 if n > budget else n_out)
 
 
 def pair_quality(pr, tol, budget=None):
