@@ -1,5 +1,6 @@
-"""Convex hulls about the origin: the inradius of a point set's hull, and the near-uniform
-directions that probe one (docs/quality.md, "The lower bound")."""
+"""Convex hulls about the origin: the inradius of a point set's hull (at once, or of a set
+that grows), and the near-uniform directions that probe one (docs/quality.md, "The lower
+bound")."""
 
 from __future__ import annotations
 
@@ -42,3 +43,49 @@ def inradius(points, keep_above=None):
     normals, dist = hull.equations[:, :3], -hull.equations[:, 3]
     centroids = points[hull.simplices].mean(axis=1)
     return max(0.0, float(np.min(dist))), normals, dist, centroids
+
+
+class GrowingHull:
+    """The convex hull of a point set that only grows, for its inradius about 0 after each
+    growth (`inradius`'s returns).
+
+    Qhull adds the new points to the hull it has (incremental mode) rather than building it
+    again: where a few dozen points join several hundred, that is the cheaper. Call `close`
+    when done (it frees Qhull's memory).
+    """
+
+    def __init__(self):
+        self._hull, self._count = None, 0
+
+    def update(self, points, keep_above=None):
+        """Inradius, facet normals, distances and centroids (as `inradius`) of the hull of
+        ``points`` (k, 3), whose first rows are the points of the previous call. With
+        ``keep_above`` (a radius r) the new points with ``|x| < r`` are left out: the hull
+        of any of the points is inside theirs, so its inradius is still a lower bound, and
+        it is the same where the others' hull reaches r."""
+        new = points[self._count :]
+        if keep_above is not None and len(points) > KEEP_ABOVE_FROM:
+            far = (new * new).sum(1) >= keep_above * keep_above
+            if self._hull is not None or far.sum() >= 4:
+                new = new[far]
+        try:
+            if self._hull is None:
+                if len(new) < 4:
+                    return 0.0, None, None, None
+                self._hull = ConvexHull(new, incremental=True)
+            elif len(new):
+                self._hull.add_points(new)
+        except (QhullError, ValueError):
+            self.close()  # the next call builds it afresh from all the points
+            return 0.0, None, None, None
+        self._count = len(points)
+        eq = self._hull.equations
+        normals, dist = eq[:, :3], -eq[:, 3]
+        centroids = self._hull.points[self._hull.simplices].mean(axis=1)
+        return max(0.0, float(np.min(dist))), normals, dist, centroids
+
+    def close(self):
+        """Free Qhull's memory; the next `update` builds the hull afresh."""
+        if self._hull is not None:
+            self._hull.close()
+        self._hull, self._count = None, 0

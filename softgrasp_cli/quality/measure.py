@@ -116,7 +116,7 @@ def grasp_quality(points, normals, e_n, *, mu, f_max, center, gws="linf", tol=1e
         Relative width aimed at for the bracket ``[q_lower, q_upper]``. With three or more
         fingers ``tol >= 1`` skips refining the lower bound: ``q`` alone (the same digits
         when the search finds the global minimum, as it does unless two minima lie close in
-        a valley), in about a third of the time. Two fingers (`twofinger`) close their
+        a valley), in a third to a half of the time. Two fingers (`twofinger`) close their
         bracket to at most PAIR_TOL (1e-6) whatever ``tol`` is: there the bracket is what
         finds q.
 

@@ -15,10 +15,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...compiled import kernel
 from ...frames import tangent_basis
-from ..hull import inradius
-from .dual import MOMENT_TOL, newton, smoothed_forces
-from .grasp import AT_BOUND, EYE3, IDLE, TINY, exact_value
+from ..hull import GrowingHull
+from .dual import MOMENT_TOL, newton, smoothed_forces, solve_lu, tangent_row
+from .grasp import AT_BOUND, IDLE, TINY, exact_value
 from .kkt import SOLVED, apply_changes, changes, conditions, layout, masks, newton_exact, primal_feasible
 from .search import EPS_COARSE, FAR_GTOL, LOW_SPAN, MINIMA_SPAN, valley
 
@@ -30,7 +31,7 @@ CHART_PER_RING = 8
 FIRST_RING = 2.0
 RING_GAP = 1.5
 #: At most this many verified minima (within MINIMA_SPAN of the best) get rings.
-CHART_MAX = 8
+CHART_MAX = 24
 #: Facets whose normal is within this angle (rad) of a minimiser's get a boundary point of
 #: its structure above their centroid; the others a support point.
 NEAR_ANGLE = 0.45
@@ -40,13 +41,15 @@ BAD_FACETS = 24
 #: Smoothing levels and Newton steps (each) of the support solves of the refinement.
 SUPPORT_LEVELS = (1e-2, 1e-3, 1e-4)
 SUPPORT_STEPS = 12
-#: Points nearer 0 than this share of q_upper are left out of the hull (`hull.inradius`):
+#: Points nearer 0 than this share of q_upper are left out of the hull (`GrowingHull`):
 #: with the boundary points about the minima in, they are inside it.
 HULL_KEEP = 0.5
 #: The boundary expansion: central-difference step (relative to Q) of its second
-#: derivatives, and the relative cut-off of the pseudo-inverse of the Jacobian.
+#: derivatives, the relative cut-off of the pseudo-inverse of the Jacobian, and the size of
+#: a solve's result above which the Jacobian counts as singular (the pseudo-inverse then).
 DIFF_STEP = 1e-3
 PINV_RCOND = 1e-12
+SOLVE_CAP = 1e8
 #: Exact boundary points above facets: Newton steps, and finger-state changes, at most.
 CHART_STEPS = 5
 CHART_SWITCHES = 1
@@ -82,7 +85,7 @@ def chart_points(gr, opts, dzs, switches=CHART_SWITCHES):
     _, J, _, _ = conditions(gr, kind, stick, "chart", Xc, (e1, e2, z0))
     E = np.zeros((n, 2))
     E[1, 0] = E[2, 1] = 1.0
-    sens = np.linalg.pinv(J, rcond=PINV_RCOND) @ E  # dX / dzeta, (k, n, 2)
+    sens = _pinv_times(J, np.broadcast_to(E, (len(J), n, 2)))  # dX / dzeta, (k, n, 2)
     own = np.repeat(np.arange(len(opts)), sizes)
     dz = np.concatenate(dzs)
     X0 = Xc[own] + (sens[own] @ dz[..., None])[..., 0]
@@ -112,6 +115,21 @@ def chart_points(gr, opts, dzs, switches=CHART_SWITCHES):
     return np.concatenate(out), np.split(done, np.cumsum(sizes)[:-1])
 
 
+def _pinv_times(J, B):
+    """pinv(J) @ B for stacks J (k, n, n), B (k, n, j): a solve where J is regular (the
+    same to rounding, several times cheaper), the pseudo-inverse (PINV_RCOND) where not."""
+    X = np.full(B.shape, np.nan)
+    with np.errstate(all="ignore"):
+        try:
+            X = np.linalg.solve(J, B)
+        except np.linalg.LinAlgError:
+            pass
+    bad = ~np.all(np.isfinite(X) & (np.abs(X) < SOLVE_CAP), axis=(1, 2))
+    if bad.any():
+        X[bad] = np.linalg.pinv(J[bad], rcond=PINV_RCOND) @ B[bad]
+    return X
+
+
 def project(gr, fn, fr, slide, fix_fn, iters=PROJECT_STEPS):
     """Finger forces moved to zero net moment (to rounding) inside their sets: points of W_int.
 
@@ -122,69 +140,152 @@ def project(gr, fn, fr, slide, fix_fn, iters=PROJECT_STEPS):
     clipped to their bounds (l1: all scaled down to the budget at the end). Returns the net
     forces (K, 3) and which rows reached zero moment (K,) bool.
     """
-    K, m, mu, f_max = len(fn), gr.m, gr.mu, gr.f_max
-    mask = (~gr.pin_w).astype(float)[None]  # (1, m, 3)
-    A0 = gr.G[:, 0, 3:]  # (m, 3): moment per unit fn
-    A1 = gr.G[:, 1:, 3:]  # (m, 3, 3): per unit friction component (rows)
-    A1m = A1 * mask[0][:, :, None]
-    fn = np.maximum(fn, 0.0)
-    if not gr.l1:
-        fn = np.minimum(fn, f_max)
-    fr = fr * mask
-    nfr = np.sqrt((fr * fr).sum(2))
-    out = nfr > mu * fn
-    fr = np.where(out[..., None], (mu * fn / np.maximum(nfr, TINY))[..., None] * fr, fr)
-    slide = (slide | out) & (fn > 0)
-    fix_fn = fix_fn | (fn <= 0)
-    y = np.empty((K, m, 4))
-    for it in range(iters + 1):
-        y[..., 0] = fn
-        y[..., 1:] = fr
-        M = (y.reshape(K, 4 * m) @ gr.Gf)[:, 3:]
-        res = np.abs(M).max(axis=1) / f_max
-        if it == iters or not (res > PROJECT_DONE).any():
-            break
-        live = fn > 0
-        sl = slide & live
-        om = fr / np.maximum(mu * fn, TINY)[..., None]
-        Tb = tangent_basis(np.where(slide[..., None], om, _ANY_AXIS).reshape(-1, 3)).reshape(K, m, 3, 2) * mask[..., None]
-        # knob rows (K, m, 4, 3), their moments: normal force (along the cone when sliding),
-        # then two tangents (sliding) or the three friction components (sticking)
-        Dt = np.empty((K, m, 4, 3))
-        c0 = A0 + mu * (om[:, :, None, :] @ A1)[:, :, 0, :]
-        Dt[:, :, 0, :] = np.where(slide[..., None], c0, A0) * (live & ~fix_fn)[..., None]
-        Dt[:, :, 1:, :] = A1m * (live & ~slide)[..., None, None]
-        Dt[:, :, 1:3, :] += (np.swapaxes(Tb, 2, 3) @ A1) * sl[..., None, None]
-        Dt = Dt.reshape(K, 4 * m, 3)
-        N = np.swapaxes(Dt, 1, 2) @ Dt
-        N += (PROJECT_RIDGE * (N[:, 0, 0] + N[:, 1, 1] + N[:, 2, 2]) + TINY)[:, None, None] * EYE3
-        step = -(Dt @ np.linalg.solve(N, M[..., None]))[..., 0].reshape(K, m, 4)
-        fn_new = fn + step[..., 0]
-        if not gr.l1:
-            fix_fn = fix_fn | (fn_new >= f_max)
-            fn_new = np.minimum(fn_new, f_max)
-        fix_fn = fix_fn | (fn_new <= 0)
-        fn_new = np.maximum(fn_new, 0.0)
-        # sliding: a step along the cone's tangent plane, back onto the unit circle/sphere
-        om_new = om * (mu * fn)[..., None] + (Tb @ step[..., 1:3, None])[..., 0]
-        om_new = om_new / np.maximum(np.sqrt((om_new * om_new).sum(2)), TINY)[..., None]
-        fr_slide = (mu * fn_new)[..., None] * om_new
-        fr_stick = fr + step[..., 1:] * mask
-        nst = np.sqrt((fr_stick * fr_stick).sum(2))
-        hit = ~slide & (nst > mu * fn_new)
-        fr_stick = np.where(hit[..., None], (mu * fn_new / np.maximum(nst, TINY))[..., None] * fr_stick, fr_stick)
-        fr = np.where(slide[..., None], fr_slide, fr_stick)
-        slide = (slide | hit) & (fn_new > 0)
-        fn = fn_new
-        fr = np.where((fn > 0)[..., None], fr, 0.0)
-    scale = np.minimum(1.0, f_max / np.maximum(fn.sum(1), TINY)) if gr.l1 else np.ones(K)
-    F = (y.reshape(K, 4 * m) @ gr.Gf)[:, :3] * scale[:, None]
-    ok = np.isfinite(res) & (res * scale <= MOMENT_TOL) & np.all(np.isfinite(F), axis=1)
+    K, m = fn.shape
+    F, ok = _project_rows(gr.G, gr.pin_w, gr.mu, gr.f_max, gr.l1, np.array(fn, dtype=float),
+                          np.array(fr, dtype=float).reshape(K, m, 3), np.array(slide, dtype=np.bool_),
+                          np.array(fix_fn, dtype=np.bool_), int(iters))
     return F, ok
 
 
-#: The tangent basis of a sticking finger's friction vector is not used: any unit axis.
-_ANY_AXIS = np.array([0.0, 0.0, 1.0])
+@kernel
+def _project_rows(G, pin_w, mu, f_max, l1, fn, fr, slide, fix_fn, iters):
+    """The loop of `project` (arrays as it takes them, changed in place): returns F, ok."""
+    K, m = fn.shape
+    mask = np.empty((m, 3))
+    for i in range(m):
+        for c in range(3):
+            mask[i, c] = 0.0 if pin_w[i, c] else 1.0
+    for k in range(K):
+        for i in range(m):
+            f = max(fn[k, i], 0.0)
+            if not l1:
+                f = min(f, f_max)
+            fn[k, i] = f
+            nfr = 0.0
+            for c in range(3):
+                fr[k, i, c] *= mask[i, c]
+                nfr += fr[k, i, c] * fr[k, i, c]
+            nfr = np.sqrt(nfr)
+            out = nfr > mu * f
+            if out:
+                for c in range(3):
+                    fr[k, i, c] *= mu * f / max(nfr, TINY)
+            slide[k, i] = (slide[k, i] or out) and f > 0
+            fix_fn[k, i] = fix_fn[k, i] or f <= 0
+    M = np.empty((K, 3))
+    res = np.empty(K)
+    om = np.empty((m, 3))
+    Tb = np.empty((m, 3, 2))
+    Dt = np.empty((4 * m, 3))
+    N = np.empty((3, 3))
+    rhs = np.empty(3)
+    x = np.empty(3)
+    step = np.empty(4 * m)
+    axis = np.array([0.0, 0.0, 1.0])
+    for k in range(K):
+        for it in range(iters + 1):
+            for c in range(3):
+                acc = 0.0
+                for i in range(m):
+                    acc += fn[k, i] * G[i, 0, 3 + c]
+                    for r in range(3):
+                        acc += fr[k, i, r] * G[i, 1 + r, 3 + c]
+                M[k, c] = acc
+            res[k] = max(abs(M[k, 0]), abs(M[k, 1]), abs(M[k, 2])) / f_max
+            if it == iters or not res[k] > PROJECT_DONE:
+                break
+            for i in range(m):
+                live = fn[k, i] > 0
+                sl = slide[k, i] and live
+                for c in range(3):
+                    om[i, c] = fr[k, i, c] / max(mu * fn[k, i], TINY)
+                tangent_row(om[i] if slide[k, i] else axis, Tb[i])
+                for c in range(3):
+                    Tb[i, c, 0] *= mask[i, c]
+                    Tb[i, c, 1] *= mask[i, c]
+                # knob rows and their moments: normal force (along the cone when sliding),
+                # then two tangents (sliding) or the three friction components (sticking)
+                wn = 1.0 if live and not fix_fn[k, i] else 0.0
+                ws = 1.0 if live and not slide[k, i] else 0.0
+                for c in range(3):
+                    c0 = G[i, 0, 3 + c]
+                    if slide[k, i]:
+                        acc = 0.0
+                        for r in range(3):
+                            acc += om[i, r] * G[i, 1 + r, 3 + c]
+                        c0 = c0 + mu * acc
+                    Dt[4 * i, c] = c0 * wn
+                    for r in range(3):
+                        Dt[4 * i + 1 + r, c] = G[i, 1 + r, 3 + c] * mask[i, r] * ws
+                    if sl:
+                        for p in range(2):
+                            acc = 0.0
+                            for r in range(3):
+                                acc += Tb[i, r, p] * G[i, 1 + r, 3 + c]
+                            Dt[4 * i + 1 + p, c] += acc
+            for a in range(3):
+                for b in range(3):
+                    acc = 0.0
+                    for r in range(4 * m):
+                        acc += Dt[r, a] * Dt[r, b]
+                    N[a, b] = acc
+            ridge = PROJECT_RIDGE * (N[0, 0] + N[1, 1] + N[2, 2]) + TINY
+            for a in range(3):
+                N[a, a] += ridge
+                rhs[a] = M[k, a]
+            solve_lu(N, rhs, x)
+            for r in range(4 * m):
+                step[r] = -(Dt[r, 0] * x[0] + Dt[r, 1] * x[1] + Dt[r, 2] * x[2])
+            for i in range(m):
+                f0 = fn[k, i]
+                f = f0 + step[4 * i]
+                if not l1:
+                    fix_fn[k, i] = fix_fn[k, i] or f >= f_max
+                    f = min(f, f_max)
+                fix_fn[k, i] = fix_fn[k, i] or f <= 0
+                f = max(f, 0.0)
+                if slide[k, i]:
+                    # a step along the cone's tangent plane, back onto the unit circle/sphere
+                    n2 = 0.0
+                    for c in range(3):
+                        om[i, c] = om[i, c] * (mu * f0) + Tb[i, c, 0] * step[4 * i + 1] + Tb[i, c, 1] * step[4 * i + 2]
+                        n2 += om[i, c] * om[i, c]
+                    n2 = max(np.sqrt(n2), TINY)
+                    for c in range(3):
+                        fr[k, i, c] = mu * f * om[i, c] / n2
+                else:
+                    n2 = 0.0
+                    for c in range(3):
+                        fr[k, i, c] += step[4 * i + 1 + c] * mask[i, c]
+                        n2 += fr[k, i, c] * fr[k, i, c]
+                    n2 = np.sqrt(n2)
+                    if n2 > mu * f:
+                        for c in range(3):
+                            fr[k, i, c] *= mu * f / max(n2, TINY)
+                        slide[k, i] = True
+                slide[k, i] = slide[k, i] and f > 0
+                fn[k, i] = f
+                if not f > 0:
+                    for c in range(3):
+                        fr[k, i, c] = 0.0
+    F = np.empty((K, 3))
+    ok = np.empty(K, dtype=np.bool_)
+    for k in range(K):
+        total = 0.0
+        for i in range(m):
+            total += fn[k, i]
+        scale = min(1.0, f_max / max(total, TINY)) if l1 else 1.0
+        fin = True
+        for c in range(3):
+            acc = 0.0
+            for i in range(m):
+                acc += fn[k, i] * G[i, 0, c]
+                for r in range(3):
+                    acc += fr[k, i, r] * G[i, 1 + r, c]
+            F[k, c] = acc * scale
+            fin = fin and np.isfinite(F[k, c])
+        ok[k] = np.isfinite(res[k]) and res[k] * scale <= MOMENT_TOL and fin
+    return F, ok
 
 
 class Charts:
@@ -218,8 +319,9 @@ class Charts:
         F0 = np.array([o.point for o in opts])
         z0 = np.stack([(F0 * e1).sum(1), (F0 * e2).sum(1)], axis=1)
         R0, J, _, _ = conditions(gr, kind, stick, "chart", Xc, (e1, e2, z0))
-        P = np.linalg.pinv(J, rcond=PINV_RCOND)
-        V = P[:, :, 1:3]  # dX / dzeta (k, n, 2)
+        E = np.zeros((k, n, 2))
+        E[:, 1, 0] = E[:, 2, 1] = 1.0
+        V = _pinv_times(J, E)  # dX / dzeta (k, n, 2)
         h = DIFF_STEP * np.array([o.value for o in opts])
         dirs = np.stack([V[:, :, 0], V[:, :, 1], V[:, :, 0] + V[:, :, 1]], axis=1)  # (k, 3, n)
         Xp = np.concatenate([Xc[:, None] + h[:, None, None] * dirs, Xc[:, None] - h[:, None, None] * dirs], axis=1)
@@ -231,7 +333,7 @@ class Charts:
         self.opts += list(opts)
         self.Xc = np.concatenate([self.Xc, Xc])
         self.V = np.concatenate([self.V, V])
-        self.X2 = np.concatenate([self.X2, -(P @ D2)])  # second derivatives: (00, 01, 11)
+        self.X2 = np.concatenate([self.X2, -_pinv_times(J, D2)])  # second derivatives: (00, 01, 11)
         self.E1, self.E2 = np.concatenate([self.E1, e1]), np.concatenate([self.E2, e2])
         return list(range(len(self.opts) - k, len(self.opts)))
 
@@ -317,11 +419,9 @@ class _Slot:
 
 def _rings(radii, per_ring):
     """(len(radii) * per_ring, 2) points on concentric circles, alternate rings rotated."""
-    out = []
-    for k, r in enumerate(radii):
-        ang = 2 * np.pi * (np.arange(per_ring) + 0.5 * (k % 2)) / per_ring
-        out.append(r * np.stack([np.cos(ang), np.sin(ang)], axis=1))
-    return np.concatenate(out)
+    radii = np.asarray(radii, dtype=float)
+    ang = 2 * np.pi * (np.arange(per_ring)[None, :] + 0.5 * (np.arange(len(radii)) % 2)[:, None]) / per_ring
+    return (radii[:, None, None] * np.stack([np.cos(ang), np.sin(ang)], axis=2)).reshape(-1, 2)
 
 
 def support_forces(gr, dirs, duals):
@@ -363,6 +463,15 @@ def lower_bound(gr, S, tol):
     gets its own rings; a better one lowers q). Returns q_lower, whether every ringed
     minimum is isolated, and whether a valley was searched (`search.valley`).
     """
+    hull = GrowingHull()  # the points only grow: Qhull adds each round's to the hull it has
+    try:
+        return _refine(gr, S, tol, hull)
+    finally:
+        hull.close()
+
+
+def _refine(gr, S, tol, hull):
+    """The work of `lower_bound`, the hull of its points kept in ``hull`` (`GrowingHull`)."""
     charts = Charts(gr)
     ringed = []
 
@@ -397,7 +506,7 @@ def lower_bound(gr, S, tol):
             ok_in = np.concatenate([ok_in, cf[4]])
     F, ok = project(gr, fn, fr, slide, fix_fn)
     pts = np.concatenate(S.points + [F[ok & ok_in]])
-    q_lower, normals, dist, centroids = inradius(pts, HULL_KEEP * S.best_val)
+    q_lower, normals, dist, centroids = hull.update(pts, HULL_KEEP * S.best_val)
     isolated = all(o.isolated for o in ringed)
     in_valley = False
     for _ in range(MAX_BRACKET_ROUNDS if isolated else 0):
@@ -408,7 +517,7 @@ def lower_bound(gr, S, tol):
         if valley(gr, S, charts):  # its minima found and ringed; the hull would need hundreds of points
             in_valley = True
             pts = np.concatenate([pts] + S.points[n_pts:] + ring_new())
-            q_lower = inradius(pts, HULL_KEEP * S.best_val)[0]
+            q_lower = hull.update(pts, HULL_KEEP * S.best_val)[0]
             isolated = all(o.isolated for o in ringed)
             break
         bad = np.argsort(dist)[:BAD_FACETS]
@@ -444,7 +553,7 @@ def lower_bound(gr, S, tol):
                 if len(S.optima) == n_opt and np.any(values[low] < S.best_val):
                     S.offer(Ws[low])
         pts = np.concatenate([pts] + batch.resolve(new))
-        q_lower, normals, dist, centroids = inradius(pts, HULL_KEEP * S.best_val)
+        q_lower, normals, dist, centroids = hull.update(pts, HULL_KEEP * S.best_val)
         isolated = all(o.isolated for o in ringed)
         if not isolated:
             break

@@ -11,8 +11,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import expit
 
-from ...frames import tangent_basis
-from .grasp import EYE3, TINY
+from ...compiled import kernel
+from .grasp import TINY
 
 #: Net-moment residual, relative to f_max, below which a smoothed maximiser counts as a point
 #: of W_int (rounding level; the residual of a converged Newton solve is ~1e-15).
@@ -47,15 +47,13 @@ TRUST_END = 1e-9
 EIGEN_FLOOR = 1e-12
 
 
-def smooth(gr, W, eps, hess=None):
-    """H_eps (K,), its gradient (K, 6) and, with ``hess`` "full" or "ll", its Hessian
-    (K, 6, 6) or its lam block (K, 3, 3).
+def smooth(gr, W, eps):
+    """H_eps (K,) and its gradient (K, 6) at dual points W (K, 6) (its Hessian too, row by
+    row, in the compiled `_smooth_row`).
 
     The gradient is a net wrench of finger forces strictly inside the friction sets (forces
     ``f_max * theta`` along ``(1, mu z / s)``), so where its moment part vanishes its force
-    part is a point of ``W_int``. Per finger the Hessian is ``G^T M G`` with ``M`` (4, 4)
-    ``a j j^T + b (P - zh zh^T)``, ``j = (1, mu zh)``, ``zh = z / s``; the sum over fingers is
-    one product with the table ``T``.
+    part is a point of ``W_int``.
     """
     K, m, mu = len(W), gr.m, gr.mu
     C = (W @ gr.Gt).reshape(K, m, 4)
@@ -72,32 +70,10 @@ def smooth(gr, W, eps, hess=None):
         x = g / eps
         val = gr.f_max * eps * np.logaddexp(0.0, x).sum(axis=1)
         th = expit(x)
-    ms = mu / s
     y = np.empty((K, m, 4))
     y[..., 0] = th
-    y[..., 1:] = (th * ms)[..., None] * z
-    grad = gr.f_max * (y.reshape(K, 4 * m) @ gr.Gf)
-    if hess is None:
-        return val, grad, None
-    a = th / eps if gr.l1 else th * (1.0 - th) / eps
-    b = th * ms
-    j = np.empty((K, m, 4))
-    j[..., 0] = 1.0
-    j[..., 1:] = ms[..., None] * z
-    zh = z / s[..., None]
-    M = a[..., None, None] * (j[..., :, None] * j[..., None, :])
-    M[..., 1:, 1:] += b[..., None, None] * (EYE3 - zh[..., :, None] * zh[..., None, :])
-    if hess == "ll":
-        H = (M.reshape(K, 16 * m) @ gr.T_ll).reshape(K, 3, 3)
-        if gr.l1:
-            gl = grad[:, 3:] / gr.f_max
-            H -= gl[:, :, None] * gl[:, None, :] / eps
-    else:
-        H = (M.reshape(K, 16 * m) @ gr.T_full).reshape(K, 6, 6)
-        if gr.l1:
-            gg = grad / gr.f_max
-            H -= gg[:, :, None] * gg[:, None, :] / eps
-    return val, grad, gr.f_max * H
+    y[..., 1:] = (th * mu / s)[..., None] * z
+    return val, gr.f_max * (y.reshape(K, 4 * m) @ gr.Gf)
 
 
 def smoothed_forces(gr, W, eps):
@@ -137,11 +113,10 @@ def newton(gr, W, eps, mode, fixed=None, tol=DECREMENT_TOL, gtol=MOMENT_STOP, ma
     decrement is below ``tol * f_max`` (``free_tol`` if given); a row without an acceptable
     step stops too. With ``prune`` (u moving), after PRUNE_AFTER steps a row stops when its
     value less its decrement exceeds the best row's value by that fraction (it is heading
-    for a worse minimum). Steps are capped by a per-row trust length; the step is evaluated
-    with its derivatives (they serve the next step when it is accepted, Armijo) and a
-    rejected step only shrinks the trust length (the retry needs no evaluation of its own).
-    All rows are evaluated at every step (numpy calls, not arithmetic, are the cost at these
-    sizes); stopped rows keep their point.
+    for a worse minimum). Steps are capped by a per-row trust length; a step is accepted when
+    it passes Armijo's test, and a rejected step only shrinks the trust length. The loop is
+    compiled (`_newton_rows`): at these sizes numpy's per-call cost, not arithmetic, would
+    be the cost.
 
     Returns
     -------
@@ -152,101 +127,299 @@ def newton(gr, W, eps, mode, fixed=None, tol=DECREMENT_TOL, gtol=MOMENT_STOP, ma
     grad : (K, 6) float
         Its gradient: net force and moment of finger forces inside the friction sets.
     """
-    W = W.copy()
-    K = len(W)
-    moves = mode != "lam"
-    sphere = mode == "sphere"
-    hess = "full" if moves else "ll"
+    W = np.array(W, dtype=float, order="C")
+    a = np.zeros((len(W), 3)) if fixed is None else np.ascontiguousarray(fixed, dtype=float)
     row_tol = (tol if free_tol is None else free_tol) * gr.f_max
-    delta = np.full(K, TRUST_START)
-    active = np.ones(K, dtype=bool)
-    B = None
-    if moves and not sphere:
-        B = tangent_basis(fixed)
-    val, grad, H = smooth(gr, W, eps, hess)
-    for it in range(max_iter):
-        gl = grad[:, 3:]
-        Hll = H[:, 3:, 3:] if moves else H
-        Hll = Hll + (HESS_RIDGE * (Hll[:, 0, 0] + Hll[:, 1, 1] + Hll[:, 2, 2]) + TINY)[:, None, None] * EYE3
-        if moves:
-            if sphere:
-                B = tangent_basis(W[:, :3])
-            Bt = np.swapaxes(B, 1, 2)
-            gx = (Bt @ grad[:, :3, None])[..., 0]
-            Hxx = Bt @ H[:, :3, :3] @ B
-            if sphere:
-                hu = (grad[:, :3] * W[:, :3]).sum(1)
-                Hxx[:, 0, 0] -= hu
-                Hxx[:, 1, 1] -= hu
-            Hxl = Bt @ H[:, :3, 3:]
-            rhs = np.empty((K, 3, 3))
-            rhs[:, :, 0] = gl
-            rhs[:, :, 1:] = np.swapaxes(Hxl, 1, 2)
-            Y = np.linalg.solve(Hll, rhs)
-            dx = -_abs_inverse_2x2(Hxx - Hxl @ Y[:, :, 1:], gx - (Hxl @ Y[:, :, :1])[..., 0])
-            dl = -(Y[:, :, 0] + (Y[:, :, 1:] @ dx[..., None])[..., 0])
-            dec = -(gx * dx).sum(1) - (gl * dl).sum(1)
-            d = np.concatenate([dx, dl], axis=1)
-        else:
-            d = -np.linalg.solve(Hll, gl[..., None])[..., 0]
-            dec = -(gl * d).sum(1)
-        nd = np.sqrt((d * d).sum(1))
-        scale = np.minimum(1.0, delta / np.maximum(nd, TINY))
-        d *= scale[:, None]
-        dec *= scale
-        if moves:
-            going = active & (dec > row_tol)
-        else:
-            going = active & (np.abs(gl).max(axis=1) > gtol * gr.f_max)
-        if prune is not None and moves and it >= PRUNE_AFTER and active.any():
-            # a row whose Newton model cannot come near the best row's value is converging
-            # to a worse local minimum
-            going &= ~active | (val - dec <= val[active].min() * (1.0 + prune))
-        if it == max_iter - 1 or not going.any():
-            break
-        trial = _step(W, d, B, mode)
-        vt, gt, Ht = smooth(gr, trial, eps, hess)
-        ok = going & ((vt <= val - ARMIJO * dec) | ((dec <= FLAT_DECREMENT * np.abs(val)) & (vt <= val * (1 + FLAT_RISE))))
-        # trust region: a rejected step shrinks the row's trust length (its point and
-        # derivatives are kept, so the retry costs no evaluation of its own)
-        m2 = ok[:, None]
-        W = np.where(m2, trial, W)
-        val = np.where(ok, vt, val)
-        grad = np.where(m2, gt, grad)
-        H = np.where(m2[:, :, None], Ht, H)
-        sd = nd * scale
-        delta = np.where(ok, np.minimum(np.maximum(TRUST_GROW * delta, TRUST_GROW * sd), TRUST_MAX),
-                         np.where(going, TRUST_SHRINK * sd, delta))
-        active = going & (ok | (delta > TRUST_END))
+    val, grad = _newton_rows(gr.G, gr.mu, gr.f_max, gr.l1, W, float(eps), _MODES[mode], a, row_tol,
+                             gtol * gr.f_max, int(max_iter), -1.0 if prune is None else float(prune))
     return W, val, grad
 
 
-def _abs_inverse_2x2(S, r):
-    """|S|^-1 r for symmetric (K, 2, 2) S: eigenvalues replaced by max(|l|, floor)."""
-    a, b, c = S[:, 0, 0], S[:, 0, 1], S[:, 1, 1]
-    m = 0.5 * (a + c)
+#: The modes of `newton`, as the compiled loop takes them.
+_MODES = {"lam": 0, "radial": 1, "sphere": 2}
+
+
+@kernel
+def _smooth_row(G, mu, f_max, l1, w, eps, grad, H):
+    """H_eps at one dual point w (6,): returns the value and fills its gradient (6,) and
+    Hessian (6, 6) (the value and gradient of `smooth`, one row).
+
+    Per finger the Hessian is ``G^T M G`` with ``M`` (4, 4) ``a j j^T + b (P - zh zh^T)``,
+    ``j = (1, mu zh)``, ``zh = z / s``, ``P`` the projection on the friction components; for
+    l1 less the outer product of the gradient over ``f_max eps`` (the log-sum-exp's
+    coupling of the fingers).
+    """
+    m = G.shape[0]
+    C = np.zeros((m, 4))
+    for i in range(m):
+        for r in range(4):
+            acc = 0.0
+            for j in range(6):
+                acc += G[i, r, j] * w[j]
+            C[i, r] = acc
+    s = np.empty(m)
+    g = np.empty(m)
+    for i in range(m):
+        s[i] = np.sqrt(C[i, 1] ** 2 + C[i, 2] ** 2 + C[i, 3] ** 2 + eps * eps)
+        g[i] = C[i, 0] + mu * s[i]
+    th = np.empty(m)
+    if l1:
+        top = 0.0
+        for i in range(m):
+            top = max(top, g[i])
+        den = np.exp(-top / eps)
+        for i in range(m):
+            th[i] = np.exp((g[i] - top) / eps)
+            den += th[i]
+        for i in range(m):
+            th[i] /= den
+        val = f_max * (top + eps * np.log(den))
+    else:
+        acc = 0.0
+        for i in range(m):
+            x = g[i] / eps
+            acc += max(x, 0.0) + np.log1p(np.exp(-abs(x)))
+            th[i] = 1.0 / (1.0 + np.exp(-x)) if x >= 0.0 else np.exp(x) / (1.0 + np.exp(x))
+        val = f_max * eps * acc
+    for j in range(6):
+        grad[j] = 0.0
+        for k in range(6):
+            H[j, k] = 0.0
+    y = np.empty(4)
+    jv = np.empty(4)
+    M = np.empty((4, 4))
+    GM = np.empty((4, 6))
+    for i in range(m):
+        ms = mu / s[i]
+        y[0] = th[i]
+        jv[0] = 1.0
+        for r in range(1, 4):
+            y[r] = th[i] * ms * C[i, r]
+            jv[r] = ms * C[i, r]
+        for j in range(6):
+            acc = 0.0
+            for r in range(4):
+                acc += y[r] * G[i, r, j]
+            grad[j] += f_max * acc
+        a = th[i] / eps if l1 else th[i] * (1.0 - th[i]) / eps
+        b = th[i] * ms
+        for r in range(4):
+            for c in range(4):
+                M[r, c] = a * jv[r] * jv[c]
+        for r in range(1, 4):
+            for c in range(1, 4):
+                M[r, c] += b * ((1.0 if r == c else 0.0) - C[i, r] * C[i, c] / (s[i] * s[i]))
+        for r in range(4):
+            for j in range(6):
+                acc = 0.0
+                for c in range(4):
+                    acc += M[r, c] * G[i, c, j]
+                GM[r, j] = acc
+        for j in range(6):
+            for k in range(6):
+                acc = 0.0
+                for r in range(4):
+                    acc += G[i, r, j] * GM[r, k]
+                H[j, k] += f_max * acc
+    if l1:
+        for j in range(6):
+            for k in range(6):
+                H[j, k] -= grad[j] * grad[k] / (f_max * eps)
+    return val
+
+
+@kernel
+def solve_lu(A, b, x):
+    """x = A^-1 b for a square A (Gaussian elimination, partial pivoting); A and b are
+    overwritten. Returns False (x nan) where a pivot vanishes: the caller decides."""
+    n = A.shape[0]
+    for c in range(n):
+        p = c
+        for r in range(c + 1, n):
+            if abs(A[r, c]) > abs(A[p, c]):
+                p = r
+        if A[p, c] == 0.0:
+            x[:] = np.nan
+            return False
+        if p != c:
+            for k in range(n):
+                A[c, k], A[p, k] = A[p, k], A[c, k]
+            b[c], b[p] = b[p], b[c]
+        for r in range(c + 1, n):
+            f = A[r, c] / A[c, c]
+            if f != 0.0:
+                for k in range(c, n):
+                    A[r, k] -= f * A[c, k]
+                b[r] -= f * b[c]
+    for r in range(n - 1, -1, -1):
+        acc = b[r]
+        for k in range(r + 1, n):
+            acc -= A[r, k] * x[k]
+        x[r] = acc / A[r, r]
+    return True
+
+
+@kernel
+def tangent_row(u, B):
+    """The tangent basis of `frames.tangent_basis` for one unit u (3,), into B (3, 2)."""
+    sgn = 1.0 if u[2] >= 0.0 else -1.0
+    a = -1.0 / (sgn + u[2])
+    b = u[0] * u[1] * a
+    B[0, 0] = 1.0 + sgn * u[0] * u[0] * a
+    B[1, 0] = sgn * b
+    B[2, 0] = -sgn * u[0]
+    B[0, 1] = b
+    B[1, 1] = sgn + u[1] * u[1] * a
+    B[2, 1] = -u[1]
+
+
+@kernel
+def _direction(H, grad, w, B, mode, d):
+    """The Newton step d (5,) of one row (lam only: d[2:]) and its decrement, as `newton`
+    describes (saddle-free in u on the sphere)."""
+    Hll = np.empty((3, 3))
+    ridge = HESS_RIDGE * (H[3, 3] + H[4, 4] + H[5, 5]) + TINY
+    for r in range(3):
+        for c in range(3):
+            Hll[r, c] = H[3 + r, 3 + c] + (ridge if r == c else 0.0)
+    gl = grad[3:]
+    if mode == 0:
+        rhs = -gl.copy()
+        x = np.empty(3)
+        solve_lu(Hll, rhs, x)
+        d[0] = d[1] = 0.0
+        d[2:] = x
+        return -(gl[0] * x[0] + gl[1] * x[1] + gl[2] * x[2])
+    gx = np.empty(2)
+    Hxx = np.empty((2, 2))
+    Hxl = np.empty((2, 3))
+    for p in range(2):
+        gx[p] = B[0, p] * grad[0] + B[1, p] * grad[1] + B[2, p] * grad[2]
+        for q in range(2):
+            acc = 0.0
+            for r in range(3):
+                for c in range(3):
+                    acc += B[r, p] * H[r, c] * B[c, q]
+            Hxx[p, q] = acc
+        for c in range(3):
+            Hxl[p, c] = B[0, p] * H[0, 3 + c] + B[1, p] * H[1, 3 + c] + B[2, p] * H[2, 3 + c]
+    if mode == 2:
+        hu = grad[0] * w[0] + grad[1] * w[1] + grad[2] * w[2]
+        Hxx[0, 0] -= hu
+        Hxx[1, 1] -= hu
+    Y = np.empty((3, 3))
+    col = np.empty(3)
+    A = np.empty((3, 3))
+    for k in range(3):
+        for r in range(3):
+            col[r] = gl[r] if k == 0 else Hxl[k - 1, r]
+        A[:, :] = Hll
+        x = Y[:, k]
+        solve_lu(A, col, x)
+        Y[:, k] = x
+    S = np.empty((2, 2))
+    rr = np.empty(2)
+    for p in range(2):
+        rr[p] = gx[p] - (Hxl[p, 0] * Y[0, 0] + Hxl[p, 1] * Y[1, 0] + Hxl[p, 2] * Y[2, 0])
+        for q in range(2):
+            S[p, q] = Hxx[p, q] - (Hxl[p, 0] * Y[0, 1 + q] + Hxl[p, 1] * Y[1, 1 + q] + Hxl[p, 2] * Y[2, 1 + q])
+    a, b, c = S[0, 0], S[0, 1], S[1, 1]
+    mid = 0.5 * (a + c)
     rad = np.hypot(0.5 * (a - c), b)
     phi = 0.5 * np.arctan2(2.0 * b, a - c)
     cs, sn = np.cos(phi), np.sin(phi)
-    floor = EIGEN_FLOOR * (np.abs(m) + rad) + TINY
-    l1 = np.maximum(np.abs(m + rad), floor)
-    l2 = np.maximum(np.abs(m - rad), floor)
-    p1 = (cs * r[:, 0] + sn * r[:, 1]) / l1
-    p2 = (-sn * r[:, 0] + cs * r[:, 1]) / l2
-    return np.stack([cs * p1 - sn * p2, sn * p1 + cs * p2], axis=1)
+    floor = EIGEN_FLOOR * (abs(mid) + rad) + TINY
+    e1 = max(abs(mid + rad), floor)
+    e2 = max(abs(mid - rad), floor)
+    p1 = (cs * rr[0] + sn * rr[1]) / e1
+    p2 = (-sn * rr[0] + cs * rr[1]) / e2
+    d[0] = -(cs * p1 - sn * p2)
+    d[1] = -(sn * p1 + cs * p2)
+    for r in range(3):
+        d[2 + r] = -(Y[r, 0] + Y[r, 1] * d[0] + Y[r, 2] * d[1])
+    return -(gx[0] * d[0] + gx[1] * d[1]) - (gl[0] * d[2] + gl[1] * d[3] + gl[2] * d[4])
 
 
-def _step(W, d, B, mode):
-    """Trial points (K, 6) a full step d from W: lam moved, and u moved in its tangent basis
-    B (back onto the sphere for mode "sphere")."""
-    if mode == "lam":
-        out = W.copy()
-        out[:, 3:] += d
-        return out
-    u = W[:, :3] + (B @ d[:, :2, None])[..., 0]
-    if mode == "sphere":
-        u = u / np.sqrt((u * u).sum(1))[:, None]
-    out = np.empty_like(W)
-    out[:, :3] = u
-    out[:, 3:] = W[:, 3:] + d[:, 2:]
-    return out
+@kernel
+def _newton_rows(G, mu, f_max, l1, W, eps, mode, a, row_tol, moment_tol, max_iter, prune):
+    """The loop of `newton` over rows of W (K, 6), updated in place; returns H_eps (K,)
+    and its gradients (K, 6). ``mode`` 0 lam, 1 radial (u . a = 1), 2 sphere; ``prune``
+    < 0 for none."""
+    K = W.shape[0]
+    val = np.empty(K)
+    grad = np.empty((K, 6))
+    H = np.empty((K, 6, 6))
+    Bs = np.zeros((K, 3, 2))
+    delta = np.full(K, TRUST_START)
+    active = np.ones(K, dtype=np.bool_)
+    going = np.zeros(K, dtype=np.bool_)
+    D = np.zeros((K, 5))
+    dec = np.zeros(K)
+    nd = np.zeros(K)
+    scale = np.zeros(K)
+    trial = np.empty(6)
+    gt = np.empty(6)
+    Ht = np.empty((6, 6))
+    for k in range(K):
+        if mode == 1:
+            tangent_row(a[k], Bs[k])
+        val[k] = _smooth_row(G, mu, f_max, l1, W[k], eps, grad[k], H[k])
+    for it in range(max_iter):
+        vmin = np.inf
+        for k in range(K):
+            if mode == 2:
+                tangent_row(W[k, :3], Bs[k])
+            dec[k] = _direction(H[k], grad[k], W[k], Bs[k], mode, D[k])
+            n2 = 0.0
+            for j in range(5):
+                n2 += D[k, j] * D[k, j]
+            nd[k] = np.sqrt(n2)
+            scale[k] = min(1.0, delta[k] / max(nd[k], TINY))
+            for j in range(5):
+                D[k, j] *= scale[k]
+            dec[k] *= scale[k]
+            if mode == 0:
+                gm = max(abs(grad[k, 3]), abs(grad[k, 4]), abs(grad[k, 5]))
+                going[k] = active[k] and gm > moment_tol
+            else:
+                going[k] = active[k] and dec[k] > row_tol
+            if active[k]:
+                vmin = min(vmin, val[k])
+        if prune >= 0.0 and mode != 0 and it >= PRUNE_AFTER and vmin < np.inf:
+            # a row whose Newton model cannot come near the best row's value is converging
+            # to a worse local minimum
+            for k in range(K):
+                going[k] = going[k] and val[k] - dec[k] <= vmin * (1.0 + prune)
+        if it == max_iter - 1 or not going.any():
+            break
+        for k in range(K):
+            if not going[k]:
+                continue
+            if mode == 0:
+                trial[:3] = W[k, :3]
+                for j in range(3):
+                    trial[3 + j] = W[k, 3 + j] + D[k, 2 + j]
+            else:
+                for j in range(3):
+                    trial[j] = W[k, j] + Bs[k, j, 0] * D[k, 0] + Bs[k, j, 1] * D[k, 1]
+                    trial[3 + j] = W[k, 3 + j] + D[k, 2 + j]
+                if mode == 2:
+                    nu = np.sqrt(trial[0] ** 2 + trial[1] ** 2 + trial[2] ** 2)
+                    for j in range(3):
+                        trial[j] /= nu
+            vt = _smooth_row(G, mu, f_max, l1, trial, eps, gt, Ht)
+            ok = vt <= val[k] - ARMIJO * dec[k] or (dec[k] <= FLAT_DECREMENT * abs(val[k])
+                                                    and vt <= val[k] * (1 + FLAT_RISE))
+            sd = nd[k] * scale[k]
+            if ok:
+                W[k] = trial
+                val[k] = vt
+                grad[k] = gt
+                H[k] = Ht
+                delta[k] = min(max(TRUST_GROW * delta[k], TRUST_GROW * sd), TRUST_MAX)
+            else:
+                delta[k] = TRUST_SHRINK * sd
+            active[k] = ok or delta[k] > TRUST_END
+        for k in range(K):
+            active[k] = active[k] and going[k]
+    return val, grad

@@ -17,9 +17,6 @@ LAM0_RIDGE = 1e-12
 #: free (linf 0 < f_n < f_max with g = 0; l1 attaining the common maximum g = t).
 IDLE, AT_BOUND, FREE = 0, 1, 2
 
-EYE3 = np.eye(3)
-EYE3.setflags(write=False)
-
 
 @dataclass(frozen=True, slots=True)
 class Grasp:
@@ -27,18 +24,12 @@ class Grasp:
 
     ``G[i]`` (4, 6) maps a dual direction ``(u, lam / length)`` to finger ``i``'s
     ``(c_n, c_t1, c_t2, e_n c_tau)``; its transpose maps ``(f_n, f_t1, f_t2, tau / e_n)`` to
-    the wrench ``(f, ((p - c) x f + tau n) / length)``. The ``T`` tables hold the products
-    ``G[i, a] G[i, b]^T`` so that a sum of per-finger quadratic forms is one matrix product.
+    the wrench ``(f, ((p - c) x f + tau n) / length)``.
     """
 
     G: np.ndarray  # (m, 4, 6)
     Gt: np.ndarray  # (6, 4m)
     Gf: np.ndarray  # (4m, 6)
-    G0: np.ndarray  # (m, 6)
-    Gz: np.ndarray  # (m, 3, 6)
-    T_full: np.ndarray  # (16m, 36)
-    T_ll: np.ndarray  # (16m, 9): the lam block only
-    T_z: np.ndarray  # (9m, 36): the friction rows only
     pin_w: np.ndarray  # (m, 3) bool: friction components that do not exist (e_n = 0 torsion)
     lam0: np.ndarray  # (3, 3): a first lam for u, lam0 @ u, least squares over the rows of G
     m: int
@@ -55,14 +46,13 @@ def make_grasp(points, normals, t1, e_n, center, mu, f_max, l1) -> Grasp:
     length = max(float(np.max(np.linalg.norm(r, axis=1))), float(np.max(e_n)), TINY)
     rt = r / length
     et = e_n / length
-    t2 = np.cross(normals, t1)
+    t2 = _cross(normals, t1)
     m = len(points)
     G = np.zeros((m, 4, 6))
     for row, t in enumerate((normals, t1, t2)):
         G[:, row, :3] = t
-        G[:, row, 3:] = np.cross(rt, t)
+        G[:, row, 3:] = _cross(rt, t)
     G[:, 3, 3:] = et[:, None] * normals
-    Gz = G[:, 1:, :]
     pin_w = np.zeros((m, 3), dtype=bool)
     pin_w[:, 2] = e_n == 0
     Gr = G.reshape(-1, 6)
@@ -72,11 +62,6 @@ def make_grasp(points, normals, t1, e_n, center, mu, f_max, l1) -> Grasp:
         G=G,
         Gt=np.ascontiguousarray(G.reshape(-1, 6).T),
         Gf=np.ascontiguousarray(G.reshape(-1, 6)),
-        G0=np.ascontiguousarray(G[:, 0, :]),
-        Gz=np.ascontiguousarray(Gz),
-        T_full=np.einsum("mai,mbj->mabij", G, G).reshape(16 * m, 36),
-        T_ll=np.einsum("mai,mbj->mabij", G[..., 3:], G[..., 3:]).reshape(16 * m, 9),
-        T_z=np.einsum("mai,mbj->mabij", Gz, Gz).reshape(9 * m, 36),
         pin_w=pin_w,
         lam0=lam0,
         m=m,
@@ -85,6 +70,16 @@ def make_grasp(points, normals, t1, e_n, center, mu, f_max, l1) -> Grasp:
         l1=l1,
         length=length,
     )
+
+
+def _cross(a, b):
+    """Row-wise cross products of (m, 3) arrays (numpy's `cross` costs several times more on
+    a few rows)."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
 
 
 def exact_value(gr, W):

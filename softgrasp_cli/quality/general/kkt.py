@@ -26,8 +26,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import expit
 
-from .dual import smooth
-from .grasp import AT_BOUND, EYE3, FREE, IDLE, TINY, exact_value
+from ...compiled import kernel
+from .dual import smooth, solve_lu
+from .grasp import AT_BOUND, FREE, IDLE, TINY, exact_value
 
 #: Smoothing levels at which the exact structure is read off, tried in turn.
 EPS_CLASSIFY = (1e-3, 1e-4, 1e-5, 1e-6)
@@ -93,116 +94,227 @@ def conditions(gr, kind, stick, mode, X, fixed):
     (kappa held). Net moment 0 in every mode. Also returns the net wrench (K, 6) of the
     finger forces and their normal forces (K, m).
     """
+    X = np.ascontiguousarray(X, dtype=float)
     K, n = X.shape
-    m, mu, f_max, l1 = gr.m, gr.mu, gr.f_max, gr.l1
-    sig = f_max if l1 else 1.0
-    stk, pin_phi, pin_w = masks(gr, kind, stick)
-    sl = ~stk
-    u = X[:, :3]
-    phi = X[:, 8 : 8 + m]
-    w = X[:, 8 + m :].reshape(K, m, 3)
-    C = (X[:, :6] @ gr.Gt).reshape(K, m, 4)
-    z = C[..., 1:]
-    nz = np.sqrt((z * z).sum(2))
-    nzs = np.maximum(nz, TINY)
-    zh = z / nzs[..., None]
-    fn = sig * phi
-    y = np.empty((K, m, 4))
-    y[..., 0] = fn
-    y[..., 1:] = np.where(sl[..., None], (mu * fn)[..., None] * zh, w)
-    wr = y.reshape(K, 4 * m) @ gr.Gf
-    coef = np.where(sl, mu * fn / nzs, 0.0)
-    Mz = coef[..., None, None] * (EYE3 - zh[..., :, None] * zh[..., None, :])
-    musl = mu * sl
-    Jg = gr.G0[None] + ((musl[..., None] * zh)[..., None, :] @ gr.Gz[None])[:, :, 0, :]  # (K, m, 6)
-    R = np.zeros((K, n))
-    J = np.zeros((K, n, n))
-    R[:, :6] = wr
-    J[:, :6, :6] = (Mz.reshape(K, 9 * m) @ gr.T_z).reshape(K, 6, 6)
-    J[:, :6, 8 : 8 + m] = sig * np.swapaxes(Jg, 1, 2)
-    J[:, :6, 8 + m :] = np.swapaxes((stk[..., None, None] * gr.Gz[None]).reshape(K, 3 * m, 6), 1, 2)
-    # per finger: the phi condition, then the z = 0 conditions
-    ia = np.arange(8, 8 + m)
-    R[:, 8 : 8 + m] = np.where(pin_phi, phi - np.where(kind == AT_BOUND, f_max, 0.0), C[..., 0] + musl * nz - X[:, 7:8])
-    J[:, 8 : 8 + m, :6] = np.where(pin_phi[..., None], 0.0, Jg)
-    J[:, ia, ia] = pin_phi
-    J[:, 8 : 8 + m, 7] = np.where(pin_phi, 0.0, -1.0)
-    pwf = pin_w.reshape(K, 3 * m)
-    ib = np.arange(8 + m, n)
-    R[:, 8 + m :] = np.where(pwf, X[:, 8 + m :], z.reshape(K, 3 * m))
-    J[:, 8 + m :, :6] = np.where(pwf[..., None], 0.0, gr.Gz.reshape(1, 3 * m, 6))
-    J[:, ib, ib] = pwf
-    if l1:
-        R[:, 7] = np.where(kind == FREE, phi, 0.0).sum(1) - 1.0
-        J[:, 7, 8 : 8 + m] = kind == FREE
-    else:
-        R[:, 7] = X[:, 7]
-        J[:, 7, 7] = 1.0
-    if mode == "sphere":
-        kap = X[:, 6]
-        R[:, :3] -= kap[:, None] * u
-        J[:, :3, :3] -= kap[:, None, None] * EYE3
-        J[:, :3, 6] = -u
-        R[:, 6] = (u * u).sum(1) - 1.0
-        J[:, 6, :3] = 2.0 * u
-    elif mode == "radial":
-        R[:, :3] -= X[:, 6:7] * fixed
-        J[:, :3, 6] = -fixed
-        R[:, 6] = (u * fixed).sum(1) - 1.0
-        J[:, 6, :3] = fixed
-    else:  # chart: the 3 force rows become |u| = 1 and two prescribed coordinates
-        e1, e2, zeta = fixed
-        JF = J[:, :3, :].copy()
-        F = wr[:, :3]
-        R[:, 0] = (u * u).sum(1) - 1.0
-        R[:, 1] = (F * e1).sum(1) - zeta[:, 0]
-        R[:, 2] = (F * e2).sum(1) - zeta[:, 1]
-        J[:, 0, :] = 0.0
-        J[:, 0, :3] = 2.0 * u
-        J[:, 1, :] = (e1[:, :, None] * JF).sum(1)
-        J[:, 2, :] = (e2[:, :, None] * JF).sum(1)
-        J[:, 6, 6] = 1.0
+    R, J = np.zeros((K, n)), np.zeros((K, n, n))
+    wr, fn = np.zeros((K, 6)), np.zeros((K, gr.m))
+    kd, sk, fx = _rows(kind, stick, mode, fixed, K)
+    _conditions_rows(gr.G, gr.pin_w, gr.mu, gr.f_max, gr.l1, kd, sk, _MODES[mode], X, fx, R, J, wr, fn)
     return R, J, wr, fn
 
 
-def _solve_rows(J, R):
-    """Newton steps J^-1 R for a stack (K, n, n); singular or ill-posed rows get the
-    minimum-norm least-squares step (regularised normal equations, batched)."""
-    with np.errstate(all="ignore"):
-        try:
-            d = np.linalg.solve(J, R[..., None])[..., 0]
-            if np.all(np.isfinite(d)) and np.all(np.abs(d) < STEP_CAP):
-                return d
-        except np.linalg.LinAlgError:
-            pass
-        Jt = np.swapaxes(J, 1, 2)
-        N = Jt @ J
-        reg = LSQ_RIDGE * np.maximum(np.trace(N, axis1=1, axis2=2), TINY)
-        d = np.linalg.solve(N + reg[:, None, None] * np.eye(J.shape[1]), (Jt @ R[..., None]))[..., 0]
-    return np.where(np.isfinite(d), d, 0.0)
-
-
 def newton_exact(gr, kind, stick, mode, X, fixed, max_iter=KKT_STEPS):
-    """Newton's method on the exact conditions, batched over rows of any structures.
+    """Newton's method on the exact conditions, batched over rows of any structures: a row
+    stops when converged to rounding, or when after KKT_PATIENCE steps it is still above
+    KKT_FAR; a singular or ill-posed step is replaced by the least-squares one.
 
     Returns X, the residual norms (K,) relative to f_max, the net wrenches (K, 6), the normal
     forces (K, m) and the last Jacobians (K, n, n).
     """
-    X = hold(gr, kind, stick, X.copy())
-    going = np.ones(len(X), dtype=bool)
-    for it in range(max_iter + 1):
-        R, J, wr, fn = conditions(gr, kind, stick, mode, X, fixed)
-        r = np.abs(R).max(axis=1) / gr.f_max
-        res = np.where(np.isfinite(r), r, np.inf)
-        going &= r >= KKT_CONVERGED
-        if it >= KKT_PATIENCE:
-            going &= r < KKT_FAR
-        if it == max_iter or not going.any():
-            break
-        g = np.flatnonzero(going)
-        X[g] -= _solve_rows(J[g], R[g])
-        X[g] = hold(gr, kind[g], stick[g], X[g])
+    X = np.array(X, dtype=float, order="C")
+    K, n = X.shape
+    R, J = np.zeros((K, n)), np.zeros((K, n, n))
+    wr, fn, res = np.zeros((K, 6)), np.zeros((K, gr.m)), np.zeros(K)
+    kd, sk, fx = _rows(kind, stick, mode, fixed, K)
+    _newton_exact_rows(gr.G, gr.pin_w, gr.mu, gr.f_max, gr.l1, kd, sk, _MODES[mode], X, fx, int(max_iter),
+                       R, J, wr, fn, res)
     return X, res, wr, fn, J
+
+
+#: The modes of `conditions`, as the compiled rows take them.
+_MODES = {"sphere": 0, "radial": 1, "chart": 2}
+
+
+def _rows(kind, stick, mode, fixed, K):
+    """Structures as contiguous arrays, and a mode's fixed data packed per row (K, 8):
+    ``a`` (radial) or ``(e1, e2, zeta)`` (chart)."""
+    fx = np.zeros((K, 8))
+    if mode == "radial":
+        fx[:, :3] = fixed
+    elif mode == "chart":
+        fx[:, :3], fx[:, 3:6], fx[:, 6:] = fixed
+    return np.ascontiguousarray(kind, dtype=np.int64), np.ascontiguousarray(stick, dtype=np.bool_), fx
+
+
+# The compiled rows: at these sizes (n = 8 + 4m unknowns) numpy's per-call cost, not
+# arithmetic, would be the cost of the polish.
+
+
+@kernel
+def _conditions_rows(G, pin_w, mu, f_max, l1, kind, stick, mode, X, fx, R, J, wr, fn):
+    """`conditions` over rows (R, J, wr, fn filled)."""
+    for k in range(X.shape[0]):
+        _conditions_row(G, pin_w, mu, f_max, l1, kind[k], stick[k], mode, X[k], fx[k], R[k], J[k], wr[k], fn[k])
+
+
+@kernel
+def _newton_exact_rows(G, pin_w, mu, f_max, l1, kind, stick, mode, X, fx, max_iter, R, J, wr, fn, res):
+    """The loop of `newton_exact`, row by row (X updated in place; R, J, wr, fn, res filled)."""
+    K, n = X.shape
+    d = np.empty(n)
+    for k in range(K):
+        _hold_row(pin_w, f_max, l1, kind[k], stick[k], X[k])
+        for it in range(max_iter + 1):
+            _conditions_row(G, pin_w, mu, f_max, l1, kind[k], stick[k], mode, X[k], fx[k], R[k], J[k], wr[k], fn[k])
+            r = 0.0
+            fin = True
+            for j in range(n):
+                r = max(r, abs(R[k, j]))
+                fin = fin and np.isfinite(R[k, j])
+            r /= f_max
+            res[k] = r if fin else np.inf
+            if not fin or r < KKT_CONVERGED or (it >= KKT_PATIENCE and r >= KKT_FAR) or it == max_iter:
+                break
+            _newton_step(J[k], R[k], d)
+            for j in range(n):
+                X[k, j] -= d[j]
+            _hold_row(pin_w, f_max, l1, kind[k], stick[k], X[k])
+
+
+@kernel
+def _hold_row(pin_w, f_max, l1, kind, stick, X):
+    """`hold` of one row, in place."""
+    m = kind.shape[0]
+    for i in range(m):
+        stk = stick[i] and kind[i] != IDLE
+        if kind[i] != FREE:
+            X[8 + i] = f_max if kind[i] == AT_BOUND else 0.0
+        for c in range(3):
+            if (not stk) or pin_w[i, c]:
+                X[8 + m + 3 * i + c] = 0.0
+    if not l1:
+        X[7] = 0.0
+
+
+@kernel
+def _newton_step(J, R, d):
+    """d = J^-1 R; where J is singular or a component of the step is above STEP_CAP, the
+    minimum-norm least-squares step (regularised normal equations), non-finite parts 0."""
+    n = J.shape[0]
+    if solve_lu(J.copy(), R.copy(), d):
+        fine = True
+        for j in range(n):
+            fine = fine and np.isfinite(d[j]) and abs(d[j]) < STEP_CAP
+        if fine:
+            return
+    N = J.T @ J
+    tr = 0.0
+    for j in range(n):
+        tr += N[j, j]
+    reg = LSQ_RIDGE * max(tr, TINY)
+    for j in range(n):
+        N[j, j] += reg
+    solve_lu(N, J.T @ R, d)
+    for j in range(n):
+        if not np.isfinite(d[j]):
+            d[j] = 0.0
+
+
+@kernel
+def _conditions_row(G, pin_w, mu, f_max, l1, kind, stick, mode, X, fx, R, J, wr, fn):
+    """`conditions` of one row: fills R (n,), J (n, n), wr (6,) and fn (m,)."""
+    m = G.shape[0]
+    n = 8 + 4 * m
+    sig = f_max if l1 else 1.0
+    R[:] = 0.0
+    J[:, :] = 0.0
+    wr[:] = 0.0
+    z = np.empty(3)
+    zh = np.empty(3)
+    jg = np.empty(6)
+    for i in range(m):
+        stk = stick[i] and kind[i] != IDLE
+        cn = 0.0
+        for j in range(6):
+            cn += G[i, 0, j] * X[j]
+        for c in range(3):
+            acc = 0.0
+            for j in range(6):
+                acc += G[i, 1 + c, j] * X[j]
+            z[c] = acc
+        nz = np.sqrt(z[0] * z[0] + z[1] * z[1] + z[2] * z[2])
+        nzs = max(nz, TINY)
+        for c in range(3):
+            zh[c] = z[c] / nzs
+        phi = X[8 + i]
+        f = sig * phi
+        fn[i] = f
+        musl = 0.0 if stk else mu
+        coef = 0.0 if stk else mu * f / nzs
+        for j in range(6):
+            acc = f * G[i, 0, j]
+            g = G[i, 0, j]
+            for c in range(3):
+                acc += (X[8 + m + 3 * i + c] if stk else mu * f * zh[c]) * G[i, 1 + c, j]
+                g += musl * zh[c] * G[i, 1 + c, j]
+            wr[j] += acc
+            jg[j] = g
+        # a sliding finger's force turns with z: coef (I - zh zh^T) through its rows of G
+        if not stk:
+            for p in range(6):
+                pz = zh[0] * G[i, 1, p] + zh[1] * G[i, 2, p] + zh[2] * G[i, 3, p]
+                for q in range(6):
+                    qz = zh[0] * G[i, 1, q] + zh[1] * G[i, 2, q] + zh[2] * G[i, 3, q]
+                    gg = G[i, 1, p] * G[i, 1, q] + G[i, 2, p] * G[i, 2, q] + G[i, 3, p] * G[i, 3, q]
+                    J[p, q] += coef * (gg - pz * qz)
+        for p in range(6):
+            J[p, 8 + i] = sig * jg[p]
+            if stk:
+                for c in range(3):
+                    J[p, 8 + m + 3 * i + c] = G[i, 1 + c, p]
+        # per finger: the phi condition, then the z = 0 conditions
+        if kind[i] != FREE:
+            R[8 + i] = phi - (f_max if kind[i] == AT_BOUND else 0.0)
+            J[8 + i, 8 + i] = 1.0
+        else:
+            R[8 + i] = cn + musl * nz - X[7]
+            for j in range(6):
+                J[8 + i, j] = jg[j]
+            J[8 + i, 7] = -1.0
+        for c in range(3):
+            r = 8 + m + 3 * i + c
+            if (not stk) or pin_w[i, c]:
+                R[r] = X[r]
+                J[r, r] = 1.0
+            else:
+                R[r] = z[c]
+                for j in range(6):
+                    J[r, j] = G[i, 1 + c, j]
+    for j in range(6):
+        R[j] = wr[j]
+    if l1:
+        acc = 0.0
+        for i in range(m):
+            if kind[i] == FREE:
+                acc += X[8 + i]
+                J[7, 8 + i] = 1.0
+        R[7] = acc - 1.0
+    else:
+        R[7] = X[7]
+        J[7, 7] = 1.0
+    if mode == 0:
+        for c in range(3):
+            R[c] -= X[6] * X[c]
+            J[c, c] -= X[6]
+            J[c, 6] = -X[c]
+            J[6, c] = 2.0 * X[c]
+        R[6] = X[0] * X[0] + X[1] * X[1] + X[2] * X[2] - 1.0
+    elif mode == 1:
+        for c in range(3):
+            R[c] -= X[6] * fx[c]
+            J[c, 6] = -fx[c]
+            J[6, c] = fx[c]
+        R[6] = X[0] * fx[0] + X[1] * fx[1] + X[2] * fx[2] - 1.0
+    else:  # chart: the 3 force rows become |u| = 1 and two prescribed coordinates
+        JF = J[:3, :].copy()
+        R[0] = X[0] * X[0] + X[1] * X[1] + X[2] * X[2] - 1.0
+        R[1] = wr[0] * fx[0] + wr[1] * fx[1] + wr[2] * fx[2] - fx[6]
+        R[2] = wr[0] * fx[3] + wr[1] * fx[4] + wr[2] * fx[5] - fx[7]
+        for q in range(n):
+            J[0, q] = 2.0 * X[q] if q < 3 else 0.0
+            J[1, q] = fx[0] * JF[0, q] + fx[1] * JF[1, q] + fx[2] * JF[2, q]
+            J[2, q] = fx[3] * JF[0, q] + fx[4] * JF[1, q] + fx[5] * JF[2, q]
+        J[6, 6] = 1.0
 
 
 def classify(gr, W, eps):
@@ -338,11 +450,20 @@ class Optimum:
 
 
 def _isolated(gr, kind, stick, J):
-    """Whether the Jacobian J (n, n) of the conditions, held unknowns left out, is regular."""
+    """Whether the Jacobians J (K, n, n) of the conditions, held unknowns left out, are
+    regular (K,) bool; rows that hold the same unknowns share one batched SVD."""
     stk, pin_phi, pin_w = masks(gr, kind, stick)
-    keep = np.concatenate([np.ones(7, dtype=bool), [gr.l1], ~pin_phi, ~pin_w.ravel()])
-    sv = np.linalg.svd(J[np.ix_(keep, keep)], compute_uv=False)
-    return bool(sv[-1] > ISOLATED_SV * sv[0])
+    K = len(J)
+    keep = np.concatenate([np.ones((K, 7), dtype=bool), np.full((K, 1), gr.l1), ~pin_phi, ~pin_w.reshape(K, -1)], axis=1)
+    groups = {}
+    for k in range(K):
+        groups.setdefault(keep[k].tobytes(), []).append(k)
+    out = np.zeros(K, dtype=bool)
+    for rows in groups.values():
+        idx = np.flatnonzero(keep[rows[0]])
+        sv = np.linalg.svd(J[rows][:, idx][:, :, idx], compute_uv=False)
+        out[rows] = sv[:, -1] > ISOLATED_SV * sv[:, 0]
+    return out
 
 
 def polish(gr, W, eps, mode="sphere", a=None, max_changes=MAX_CHANGES):
@@ -357,7 +478,7 @@ def polish(gr, W, eps, mode="sphere", a=None, max_changes=MAX_CHANGES):
     K = len(W)
     out = [None] * K
     kind, stick, fn, w = classify(gr, W, eps)
-    _, grad, _ = smooth(gr, W, eps)
+    _, grad = smooth(gr, W, eps)
     kappa = (grad[:, :3] * (W[:, :3] if mode == "sphere" else a)).sum(1)
     C = (W @ gr.Gt).reshape(K, gr.m, 4)
     t = (C[..., 0] + gr.mu * np.sqrt((C[..., 1:] ** 2).sum(2))).max(axis=1)
@@ -378,12 +499,14 @@ def polish(gr, W, eps, mode="sphere", a=None, max_changes=MAX_CHANGES):
         done = np.flatnonzero(finger == -1)
         if len(done):
             values = exact_value(gr, X[done, :6])
-            for j, v in zip(done, values):
-                if np.isfinite(v) and abs(v - X[j, 6]) <= VALUE_MATCH * gr.f_max:
-                    out[rows[j]] = Optimum(
-                        X=X[j], W=X[j, :6].copy(), kind=kind[j], stick=stick[j], value=float(v),
-                        point=wr[j, :3].copy(), isolated=_isolated(gr, kind[j], stick[j], Js[j]),
-                    )
+            match = np.isfinite(values) & (np.abs(values - X[done, 6]) <= VALUE_MATCH * gr.f_max)
+            done, values = done[match], values[match]
+            isolated = _isolated(gr, kind[done], stick[done], Js[done]) if len(done) else []
+            for j, v, iso in zip(done, values, isolated):
+                out[rows[j]] = Optimum(
+                    X=X[j], W=X[j, :6].copy(), kind=kind[j], stick=stick[j], value=float(v),
+                    point=wr[j, :3].copy(), isolated=bool(iso),
+                )
         r, kind, stick, X = apply_changes(gr, kind, stick, X, fns, finger, nk, ns)
         rows = rows[r]
         if not len(rows):

@@ -13,16 +13,18 @@ from .dual import newton, valid_points
 from .grasp import exact_value
 from .kkt import EPS_CLASSIFY, polish
 
-#: Directions of the coarse map, and the angle (rad) within which two of them are neighbours
-#: when its local minima are picked.
-COARSE_DIRECTIONS = 32
-NEIGHBOUR_ANGLE = 0.75
+#: Directions of the coarse map. Grasps of three or four fingers near a symmetric placement
+#: have a dozen minima, pairs of them some 10 degrees apart (measured on pads at 120 degrees
+#: and at a tetrahedron's corners): fewer directions find them later, in the refinement
+#: rounds of the lower bound, which cost more than the search.
+COARSE_DIRECTIONS = 64
 #: Smoothing of the coarse map and of the first search on the sphere (dimensionless, g is O(1)).
 EPS_COARSE = 1e-2
 #: Newton steps of the coarse map (at most; it is converged to FAR_GTOL) before the search on
-#: the sphere starts from its best local minima (at most SEARCH_STARTS of them).
+#: the sphere starts from its SEARCH_STARTS lowest directions (the minima of a coarse map
+#: this fine are not yet those of h: close pairs share one basin of it).
 COARSE_STEPS = 12
-SEARCH_STARTS = 6
+SEARCH_STARTS = 32
 #: Net moment (relative to f_max) to which the coarse map is converged for the far-field
 #: points of the lower bound (`bound.project` then removes the rest).
 FAR_GTOL = 1e-6
@@ -68,21 +70,7 @@ OPPOSED = 1.0
 VALLEY_MAX_COS = 0.99
 
 COARSE = fibonacci_sphere(COARSE_DIRECTIONS)
-COARSE_NEIGHBOURS = (COARSE @ COARSE.T) > np.cos(NEIGHBOUR_ANGLE)
-for _a in (COARSE, COARSE_NEIGHBOURS):
-    _a.setflags(write=False)
-
-
-def _local_minima(values, count):
-    """Indices of the lowest coarse directions (at most count) no neighbour of which is lower."""
-    order = np.argsort(values, kind="stable")
-    picked = []
-    for k in order:
-        if np.all(values[k] <= values[COARSE_NEIGHBOURS[k]]):
-            picked.append(int(k))
-        if len(picked) == count:
-            break
-    return picked or [int(order[0])]
+COARSE.setflags(write=False)
 
 
 class Search:
@@ -123,15 +111,16 @@ class Search:
             if self.best_val <= ZERO_FORCE * gr.f_max:
                 return
             U = W[:, :3] / np.linalg.norm(W[:, :3], axis=1, keepdims=True)
-            known = [o.W[:3] for o in self.optima]
+            # rows near a known minimum or a row picked before (a lower one) are not polished
+            near = (U @ np.array([o.W[:3] for o in self.optima]).reshape(-1, 3).T > np.cos(SAME_DIRECTION)).any(axis=1)
+            close = U @ U.T > np.cos(SAME_DIRECTION)
             picked = []
             for k in np.argsort(ex, kind="stable"):
                 if ex[k] > ex.min() * (1 + MINIMA_SPAN):
                     break
-                if any(U[k] @ v > np.cos(SAME_DIRECTION) for v in known):
+                if near[k] or close[k, picked].any():
                     continue
                 picked.append(k)
-                known.append(U[k])
             found = [c for c in polish(gr, W[picked], eps) if c is not None] if picked else []
             if found:
                 break
@@ -153,7 +142,7 @@ def minimise(gr):
 
     A coarse map (smoothed support solves at COARSE_DIRECTIONS fixed directions,
     COARSE_STEPS Newton steps) ranks the directions; a saddle-free Newton search on the
-    sphere starts from its best local minima, and the minima are polished. A coarse
+    sphere starts from the SEARCH_STARTS lowest, and the minima are polished. A coarse
     direction whose exact support value beats the result restarts the search from there.
     The coarse map is kept (``S.coarse``) for the lower bound, which converges it.
     """
@@ -161,7 +150,7 @@ def minimise(gr):
     W0 = np.concatenate([COARSE, COARSE @ gr.lam0.T], axis=1)
     W0, val0, _ = newton(gr, W0, EPS_COARSE, "lam", max_iter=COARSE_STEPS, gtol=FAR_GTOL)
     coarse = S.offer(W0)
-    S.local(W0[_local_minima(val0, SEARCH_STARTS)])
+    S.local(W0[np.argsort(val0, kind="stable")[:SEARCH_STARTS]])
     k = int(np.argmin(coarse))
     if S.best_val > ZERO_FORCE * gr.f_max and (coarse[k] < S.best_val * (1 - RESTART) or S.optimum() is None):
         S.local(W0[[k]])

@@ -1,0 +1,278 @@
+"""Tests of the general solver's compiled path (three and four fingers, issue 14) against
+independent values: Q between the exact Q of polyhedral friction sets drawn inside and
+outside the exact ones (linear programs), and the compiled derivatives and Jacobians
+against finite differences of the values they differentiate.
+
+No timing is asserted here; ``benchmarks/bench_multi.py`` measures the speed.
+"""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+from scipy.spatial import ConvexHull
+
+from softgrasp_cli.frames import default_t1
+from softgrasp_cli.quality import grasp_quality, linearised_quality
+from softgrasp_cli.quality.general import bound, dual, kkt
+from softgrasp_cli.quality.general.grasp import AT_BOUND, FREE, IDLE, make_grasp
+from softgrasp_cli.quality.hull import GrowingHull
+from softgrasp_cli.reasons import Reason
+
+MU, FMAX = 0.8, 15.0
+RADIUS, E_N = 0.05, 0.0053  # the benchmark's 20 x 30 mm pads on a 5 cm sphere
+
+
+def pads_on_sphere(fingers, seed):
+    """Pads pressing towards the centre of a sphere: three at 120 deg in a turned plane, or
+    four at a turned regular tetrahedron's corners; centres of pressure and e_n off the
+    symmetric ones by a few um (as a tessellated sphere leaves them)."""
+    rng = np.random.default_rng(seed)
+    if fingers == 3:
+        t = 2 * np.pi * np.arange(3) / 3
+        base = np.column_stack([np.cos(t), np.sin(t), np.zeros(3)])
+    else:
+        base = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]]) / np.sqrt(3)
+    turn, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    a = base @ turn.T
+    points = RADIUS * a + rng.normal(scale=5e-6, size=a.shape)
+    return points, -a, E_N * (1 + 1e-3 * rng.normal(size=fingers))
+
+
+def latlong_sphere(edges):
+    """The soft-contact samples of `linearised_quality` as docs/quality.md states them: the
+    poles and ``edges`` meridians at latitudes spaced by 360 / edges degrees."""
+    half = max(2, edges // 2)
+    pts = [[0.0, 0.0, -1.0], [0.0, 0.0, 1.0]]
+    for k in range(1, half):
+        phi = -0.5 * np.pi + np.pi * k / half
+        th = 2 * np.pi * np.arange(edges) / edges
+        pts += np.column_stack([np.cos(phi) * np.cos(th), np.cos(phi) * np.sin(th), np.full(edges, np.sin(phi))]).tolist()
+    return np.array(pts)
+
+
+def sample_inradius(edges):
+    """The radius of the largest ball about 0 inside the hull of `latlong_sphere` (Qhull)."""
+    return float(np.min(-ConvexHull(latlong_sphere(edges)).equations[:, 3]))
+
+
+def polyhedral_bracket(points, normals, e_n, gws, edges):
+    """Q of polyhedral friction sets inside and outside the exact ones: the samples lie on
+    the exact set; scaled by 1 / (inradius of their hull) (through mu), their hull contains
+    the unit ball, so each finger's polyhedral set contains its exact set."""
+    ball = sample_inradius(edges)
+    t1 = default_t1(normals)
+    kw = dict(f_max=FMAX, center=np.zeros(3), edges=edges, gws=gws)
+    inner = linearised_quality(points, normals, t1, e_n, mu=MU, **kw)
+    outer = linearised_quality(points, normals, t1, e_n, mu=MU / ball, **kw)
+    return inner, outer
+
+
+@pytest.mark.parametrize("fingers, seed", [(3, 1), (4, 2)])
+@pytest.mark.parametrize("gws", ["linf", "l1"])
+def test_pads_on_a_sphere_lie_between_inner_and_outer_polyhedra(fingers, seed, gws):
+    p, n, e = pads_on_sphere(fingers, seed)
+    q = grasp_quality(p, n, e, mu=MU, f_max=FMAX, center=np.zeros(3), gws=gws)
+    coarse = polyhedral_bracket(p, n, e, gws, 8)
+    fine = polyhedral_bracket(p, n, e, gws, 24)
+    for inner, outer in (coarse, fine):
+        assert inner <= q.q_lower * (1 + 1e-9) and q.q_upper <= outer * (1 + 1e-9)
+    # the polyhedra close in on q from both sides
+    assert fine[1] - fine[0] < 0.4 * (coarse[1] - coarse[0])
+    assert fine[1] - fine[0] < 0.02 * q.q
+    # three or four pads near-symmetric on a sphere: the bracket closes (or is capped close)
+    assert q.q_lower >= q.q * (1 - 1e-5)
+    assert q.reason_code in (None, Reason.BRACKET_CAPPED)
+
+
+def random_grasp(rng, fingers, point_contact=False):
+    p = rng.normal(size=(fingers, 3))
+    p *= rng.uniform(0.02, 0.05, size=(fingers, 1)) / np.linalg.norm(p, axis=1, keepdims=True)
+    n = -p / np.linalg.norm(p, axis=1, keepdims=True) + 0.15 * rng.normal(size=(fingers, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    e = rng.uniform(0.002, 0.015, size=fingers)
+    if point_contact:
+        e[0] = 0.0
+    return make_grasp(p, n, default_t1(n), e, rng.normal(scale=0.005, size=3), MU, FMAX, False)
+
+
+def _rebuilt(gr, l1):
+    """The same grasp's arrays with the other grasp wrench set."""
+    return replace(gr, l1=l1)
+
+
+@pytest.mark.parametrize("fingers, point_contact", [(3, False), (4, True)])
+@pytest.mark.parametrize("l1", [False, True])
+def test_smoothed_dual_derivatives_by_finite_differences(fingers, point_contact, l1):
+    rng = np.random.default_rng(11 + fingers)
+    gr = _rebuilt(random_grasp(rng, fingers, point_contact), l1)
+    eps, h = 1e-2, 1e-6
+    for _ in range(5):
+        w = np.concatenate([rng.normal(size=3), 0.3 * rng.normal(size=3)])
+        grad, hess = np.empty(6), np.empty((6, 6))
+        val = dual._smooth_row(gr.G, gr.mu, gr.f_max, gr.l1, w, eps, grad, hess)
+        g_fd, h_fd = np.empty(6), np.empty((6, 6))
+        for j in range(6):
+            dw = np.zeros(6)
+            dw[j] = h
+            gp, gm, hp, hm = np.empty(6), np.empty(6), np.empty((6, 6)), np.empty((6, 6))
+            vp = dual._smooth_row(gr.G, gr.mu, gr.f_max, gr.l1, w + dw, eps, gp, hp)
+            vm = dual._smooth_row(gr.G, gr.mu, gr.f_max, gr.l1, w - dw, eps, gm, hm)
+            g_fd[j] = (vp - vm) / (2 * h)
+            h_fd[:, j] = (gp - gm) / (2 * h)
+        scale = np.abs(grad).max() + 1.0
+        assert np.abs(grad - g_fd).max() < 1e-6 * scale
+        assert np.abs(hess - h_fd).max() < 1e-4 * (np.abs(hess).max() + 1.0)
+        # the smoothed value is above the exact one, by at most the smoothing's share
+        exact = _exact(gr, w)
+        assert exact <= val <= exact + gr.f_max * eps * fingers * (np.log(2) + gr.mu)
+
+
+def _exact(gr, w):
+    """H(w) from its definition (docs/quality.md, "The dual function")."""
+    C = np.einsum("iaj,j->ia", gr.G, w)
+    g = C[:, 0] + gr.mu * np.linalg.norm(C[:, 1:], axis=1)
+    return gr.f_max * (max(0.0, g.max()) if gr.l1 else np.maximum(g, 0.0).sum())
+
+
+@pytest.mark.parametrize("mode", ["sphere", "radial", "chart"])
+@pytest.mark.parametrize("l1", [False, True])
+def test_exact_conditions_jacobian_by_finite_differences(mode, l1):
+    rng = np.random.default_rng(23)
+    gr = _rebuilt(random_grasp(rng, 4, point_contact=True), l1)
+    K, n = 6, kkt.layout(gr.m)
+    kinds = [FREE, IDLE] if l1 else [FREE, AT_BOUND, IDLE]
+    kind = rng.choice(kinds, size=(K, gr.m))
+    kind[:, 0] = FREE
+    stick = rng.random((K, gr.m)) < 0.5
+    X = rng.normal(size=(K, n))
+    X[:, :3] /= np.linalg.norm(X[:, :3], axis=1, keepdims=True)
+    X = kkt.hold(gr, kind, stick, X)
+    a = rng.normal(size=(K, 3))
+    a /= np.linalg.norm(a, axis=1, keepdims=True)
+    fixed = {"sphere": None, "radial": a,
+             "chart": (a, np.cross(a, rng.normal(size=(K, 3))), rng.normal(size=(K, 2)))}[mode]
+    R, J, wr, fn = kkt.conditions(gr, kind, stick, mode, X, fixed)
+    h = 1e-7
+    for j in range(n):
+        dX = np.zeros_like(X)
+        dX[:, j] = h
+        Rp = kkt.conditions(gr, kind, stick, mode, X + dX, fixed)[0]
+        Rm = kkt.conditions(gr, kind, stick, mode, X - dX, fixed)[0]
+        fd = (Rp - Rm) / (2 * h)
+        if mode == "chart" and j == 6:
+            fd[:, 6] = 1.0  # kappa is held there by an identity row of a zero residual
+        assert np.abs(J[:, :, j] - fd).max() < 1e-5 * (np.abs(J).max() + 1.0), j
+    # the net wrench of the finger forces the unknowns stand for (docs/quality.md, "Polish")
+    m = gr.m
+    for k in range(K):
+        total = np.zeros(6)
+        for i in range(m):
+            f = X[k, 8 + i] * (FMAX if l1 else 1.0)
+            z = gr.G[i, 1:] @ X[k, :6]
+            sticks = stick[k, i] and kind[k, i] != IDLE
+            fric = X[k, 8 + m + 3 * i : 11 + m + 3 * i] if sticks else MU * f * z / np.linalg.norm(z)
+            total += np.concatenate([[f], fric]) @ gr.G[i]
+            assert fn[k, i] == pytest.approx(f, rel=1e-14, abs=1e-14)
+        assert np.abs(wr[k] - total).max() < 1e-12 * FMAX
+
+
+def outer_feasible(gr, F, edges=24):
+    """Whether (F, 0) is a net wrench of finger forces in polyhedral sets containing the
+    exact ones (a linear program): a necessary condition for F to lie in W_int."""
+    ball = sample_inradius(edges)
+    S = latlong_sphere(edges) / ball
+    cols = []
+    for i in range(gr.m):
+        s = S if gr.pin_w[i, 2] == 0 else S[:, :2]
+        y = np.zeros((len(s), 4))
+        y[:, 0] = 1.0
+        y[:, 1 : 1 + s.shape[1]] = gr.mu * s
+        cols.append(gr.f_max * y @ gr.G[i])
+    A = np.concatenate(cols).T
+    owner = np.repeat(np.arange(gr.m), [len(c) for c in cols])
+    a_ub = np.zeros((gr.m, A.shape[1]))
+    a_ub[owner, np.arange(A.shape[1])] = 1.0
+    r = linprog(np.zeros(A.shape[1]), A_ub=a_ub, b_ub=np.ones(gr.m), A_eq=A, b_eq=np.concatenate([F, np.zeros(3)]),
+                bounds=(0, None), method="highs")
+    return r.status == 0
+
+
+def test_projected_forces_lie_in_w_int():
+    rng = np.random.default_rng(5)
+    gr = random_grasp(rng, 3)
+    K = 12
+    fn = rng.uniform(0.2, 1.0, size=(K, gr.m)) * FMAX
+    fr = rng.normal(size=(K, gr.m, 3))
+    fr *= (MU * fn * rng.uniform(0.2, 1.2, size=(K, gr.m)) / np.linalg.norm(fr, axis=2))[..., None]
+    slide = rng.random((K, gr.m)) < 0.5
+    F, ok = bound.project(gr, fn, fr, slide, np.zeros((K, gr.m), dtype=bool))
+    assert ok.sum() >= K // 2
+    for f in F[ok]:
+        assert outer_feasible(gr, f)
+    # a point far outside every friction set is not (the program can say no)
+    assert not outer_feasible(gr, 10 * gr.m * FMAX * np.array([1.0, 0.0, 0.0]))
+
+
+@pytest.mark.parametrize("l1", [False, True])
+def test_support_solve_against_linear_programs(l1):
+    # min over lam of H_eps(u, lam) at a small eps: within the smoothing of the support
+    # value h(u), which lies between the support values of inner and outer polyhedra
+    rng = np.random.default_rng(9)
+    gr = _rebuilt(random_grasp(rng, 3), l1)
+    U = rng.normal(size=(4, 3))
+    U /= np.linalg.norm(U, axis=1, keepdims=True)
+    W = np.concatenate([U, U @ gr.lam0.T], axis=1)
+    for eps in (1e-2, 1e-3, 1e-4, 1e-6):
+        W, val, grad = dual.newton(gr, W, eps, "lam", max_iter=40)
+    assert np.abs(grad[:, 3:]).max() < 1e-9 * FMAX
+    edges = 24
+    ball = sample_inradius(edges)
+    for u, v in zip(U, val):
+        inner = support_lp(gr, u, latlong_sphere(edges))
+        outer = support_lp(gr, u, latlong_sphere(edges) / ball)
+        assert inner * (1 - 1e-9) <= v <= outer + FMAX * 1e-6 * gr.m * (np.log(2) + MU)
+
+
+def support_lp(gr, u, S):
+    cols = []
+    for i in range(gr.m):
+        y = np.zeros((len(S), 4))
+        y[:, 0] = 1.0
+        y[:, 1:] = gr.mu * S
+        cols.append(gr.f_max * y @ gr.G[i])
+    A = np.concatenate(cols).T
+    owner = np.repeat(np.arange(gr.m), [len(c) for c in cols])
+    if gr.l1:
+        a_ub, b_ub = np.ones((1, A.shape[1])), [1.0]
+    else:
+        a_ub = np.zeros((gr.m, A.shape[1]))
+        a_ub[owner, np.arange(A.shape[1])] = 1.0
+        b_ub = np.ones(gr.m)
+    r = linprog(-(u @ A[:3]), A_ub=a_ub, b_ub=b_ub, A_eq=A[3:], b_eq=np.zeros(3), bounds=(0, None), method="highs")
+    assert r.status == 0
+    return -r.fun
+
+
+def test_growing_hull_inradius_of_cubes():
+    # the hull of a cube's corners about its centre has inradius half its side; points
+    # inside change nothing, a larger cube's corners replace it
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
+    inside = np.random.default_rng(2).uniform(-0.9, 0.9, size=(100, 3))
+    hull = GrowingHull()
+    try:
+        r, normals, dist, centroids = hull.update(corners)
+        assert r == pytest.approx(1.0, abs=1e-12) and np.allclose(dist, 1.0)
+        pts = np.concatenate([corners, inside])
+        assert hull.update(pts)[0] == pytest.approx(1.0, abs=1e-12)
+        pts = np.concatenate([pts, 2.0 * corners])
+        r, normals, dist, centroids = hull.update(pts, keep_above=0.5)
+        assert r == pytest.approx(2.0, abs=1e-12)
+        # every facet's normal is an axis and its centroid lies on the facet
+        assert np.allclose(np.abs(normals).max(axis=1), 1.0)
+        assert np.allclose((normals * centroids).sum(1), dist)
+    finally:
+        hull.close()
+    # too few points for a hull: no bound
+    assert GrowingHull().update(corners[:3])[0] == 0.0
