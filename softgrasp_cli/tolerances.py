@@ -37,3 +37,9 @@ ROTATION_PROJECT = 1e-3
 #: Grasp quality: a support value (or q) below this fraction of f_max is reported as exactly
 #: zero (no zero-moment force resists gravity in that direction); rounding of the dual.
 ZERO_FORCE = 1e-12
+
+#: m a physics-engine check (``softgrasp simulate``) lets the object's centre of mass move
+#: and still call it held: twice the most a pad's servo gives way (``simulate.rig.
+#: SERVO_TRAVEL``; the bundled examples sag 0.001-0.4 mm at 0.9 of their limit) and far
+#: below a slip's travel in the hold time (decimetres to metres at 1.1 of it).
+SIM_HELD = 1e-3

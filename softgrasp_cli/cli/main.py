@@ -23,6 +23,7 @@ from .options import ConditionMet
 from .render import render
 from .score import score
 from .summary import summary
+from .simulate import simulate
 from .sweep import sweep
 from .validate import schema, validate
 
@@ -164,3 +165,4 @@ cli.add_command(schema)
 cli.add_command(summary)
 cli.add_command(render)
 cli.add_command(sweep)
+cli.add_command(simulate)

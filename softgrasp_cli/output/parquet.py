@@ -27,8 +27,10 @@ ARROW_TYPES = {str: pa.string(), float: pa.float64(), int: pa.int64(), bool: pa.
 
 def schema(n_fingers: int, labels=()) -> pa.Schema:
     """The Arrow schema of ``writers.csv_header(n_fingers, labels)``: every column nullable."""
-    names = writers.csv_header(n_fingers, labels)
-    kinds = writers.column_types(n_fingers, labels)
+    return _schema(writers.csv_header(n_fingers, labels), writers.column_types(n_fingers, labels))
+
+
+def _schema(names, kinds) -> pa.Schema:
     return pa.schema([pa.field(name, ARROW_TYPES[kind]) for name, kind in zip(names, kinds)])
 
 
@@ -67,14 +69,19 @@ class ParquetRows:
         Rows per row group.
     flush : bool
         Flush ``stream`` after each row group (a pipe's reader gets them as they come).
+    columns : (names, kinds), optional
+        The columns' names and plain types, for records of another type than
+        ``GraspRecord`` (``writers.Layout``); default ``schema(n_fingers, labels)``'s.
     """
 
     def __init__(self, stream, n_fingers: int, labels=(), *, row_group: int = ROW_GROUP,
-                 flush: bool = False):
+                 flush: bool = False, columns=None):
         if row_group < 1:
             raise ValueError(f"row_group must be >= 1, got {row_group}")
-        self.schema = schema(n_fingers, labels)
-        self._kinds = writers.column_types(n_fingers, labels)
+        if columns is None:
+            columns = writers.csv_header(n_fingers, labels), writers.column_types(n_fingers, labels)
+        names, self._kinds = columns
+        self.schema = _schema(names, self._kinds)
         self._row_group = row_group
         self._flush = flush
         self._columns = [[] for _ in self._kinds]

@@ -47,7 +47,8 @@ __all__ = ["FORMATS", "SUFFIXES", "CSV_COLUMNS", "FINGER_COLUMNS", "to_jsonable"
            "flat_values", "csv_row", "format_from_path", "Target", "output_target", "open_writer",
            "RecordWriter", "OutputLock", "lock_output", "lock_path", "read_jsonl_ids",
            "read_jsonl_id_list", "read_jsonl_records", "settings_path", "write_settings",
-           "read_settings", "AtomicFile", "CsvRows", "signals_deferred", "truncate_partial_line"]
+           "read_settings", "AtomicFile", "CsvRows", "signals_deferred", "truncate_partial_line",
+           "Layout", "GRASP_LAYOUT"]
 
 #: Output formats and the file suffixes that select them.
 FORMATS = {"csv": (".csv",), "json": (".json",), "jsonl": (".jsonl", ".ndjson"),
@@ -364,6 +365,32 @@ def csv_row(rec: GraspRecord, n_fingers: int, labels=()) -> list:
     return [csv_cell(v) for v in flat_values(rec, n_fingers, labels)]
 
 
+@dataclass(frozen=True, slots=True)
+class Layout:
+    """How one record type is written: ``header(n_fingers, labels)`` and ``types(n_fingers,
+    labels)`` name and type the flat columns (CSV, Parquet), ``values(record, n_fingers,
+    labels)`` gives a record's plain values in them, ``to_dict(record)`` its JSON form."""
+
+    header: typing.Callable
+    types: typing.Callable
+    values: typing.Callable
+    to_dict: typing.Callable
+
+    @classmethod
+    def of(cls, record_type) -> "Layout":
+        """The layout of a flat record type (no fingers, no labels): a column per field, a
+        3-vector field as ``_x/_y/_z`` (as ``GraspRecord``'s fixed columns)."""
+        columns = _typed_columns(record_type)
+        return cls(header=lambda n_fingers, labels=(): [name for name, _ in columns],
+                   types=lambda n_fingers, labels=(): [kind for _, kind in columns],
+                   values=lambda rec, n_fingers, labels=(): [to_jsonable(v) for v in _values(rec)],
+                   to_dict=to_jsonable)
+
+
+#: The layout of ``GraspRecord``: the columns of ``csv_header``.
+GRASP_LAYOUT = Layout(csv_header, column_types, flat_values, record_to_dict)
+
+
 # --------------------------------------------------------------------------------------
 # Writers
 
@@ -628,9 +655,10 @@ class RecordWriter:
 
     def __init__(self, fmt: str, stream, *, atomic: AtomicFile | None = None,
                  own_stream: bool = False, n_fingers: int | None = None, labels=(),
-                 flush_each: bool = False, name: str = STDOUT):
+                 flush_each: bool = False, name: str = STDOUT, layout: Layout = GRASP_LAYOUT):
         self.format = fmt
         self.name = name
+        self._layout = layout
         self._stream = stream  # binary for Parquet, text for the others
         self._atomic = atomic
         self._own = own_stream
@@ -657,18 +685,20 @@ class RecordWriter:
         with self._writing():
             if self.format == "csv":
                 self._csv = CsvRows(self._stream)
-                self._csv.writerow(csv_header(n_fingers, labels))
+                self._csv.writerow(self._layout.header(n_fingers, labels))
             else:
                 from . import parquet  # pyarrow is loaded only for a Parquet output
 
+                columns = (self._layout.header(n_fingers, labels), self._layout.types(n_fingers, labels))
                 self._parquet = parquet.ParquetRows(self._stream, n_fingers, labels,
-                                                    flush=self._flush_each)
+                                                    flush=self._flush_each, columns=columns)
 
     def _write_row(self, record: GraspRecord) -> None:
+        values = self._layout.values(record, self._n_fingers, self._labels)
         if self.format == "csv":
-            self._csv.writerow(csv_row(record, self._n_fingers, self._labels))
+            self._csv.writerow([csv_cell(v) for v in values])
         else:
-            self._parquet.append(flat_values(record, self._n_fingers, self._labels))
+            self._parquet.append(values)
 
     @contextlib.contextmanager
     def _writing(self):
@@ -695,7 +725,7 @@ class RecordWriter:
             elif self.format in FLAT_FORMATS:
                 self._write_row(record)
             else:
-                text = json.dumps(record_to_dict(record), allow_nan=False)
+                text = json.dumps(self._layout.to_dict(record), allow_nan=False)
                 if self.format == "json":
                     self._stream.write(("\n" if self._count == 0 else ",\n") + text)
                 else:
@@ -774,7 +804,7 @@ class RecordWriter:
 
 def open_writer(path_or_dash, fmt: str | None = None, *, n_fingers: int | None = None,
                 labels=(), append: bool = False, whole: bool = False,
-                stdout=None) -> RecordWriter:
+                stdout=None, layout: Layout = GRASP_LAYOUT) -> RecordWriter:
     """Open a record writer.
 
     Parameters
@@ -800,6 +830,8 @@ def open_writer(path_or_dash, fmt: str | None = None, *, n_fingers: int | None =
     stdout : stream, optional
         Used for ``-``; default ``sys.stdout``. Parquet goes to its ``buffer`` when it has
         one (else it must be binary), never to a terminal.
+    layout : Layout
+        The record type's columns and JSON form; default ``GraspRecord``'s.
 
     Returns
     -------
@@ -830,12 +862,12 @@ def open_writer(path_or_dash, fmt: str | None = None, *, n_fingers: int | None =
         if binary:
             stream = _binary(stream, target.name)
         return RecordWriter(fmt, stream, n_fingers=n_fingers, labels=labels,
-                            flush_each=fmt == "jsonl")
+                            flush_each=fmt == "jsonl", layout=layout)
     if target.kind == "file" and (fmt != "jsonl" or whole):
         atomic = AtomicFile(target.real, target.name, binary=binary)
         try:
             return RecordWriter(fmt, atomic.file, atomic=atomic, n_fingers=n_fingers,
-                                labels=labels, name=target.name)
+                                labels=labels, name=target.name, layout=layout)
         except BaseException:
             atomic.discard()
             raise
@@ -855,7 +887,7 @@ def open_writer(path_or_dash, fmt: str | None = None, *, n_fingers: int | None =
             _binary(stream, target.name)
         return RecordWriter(fmt, stream, own_stream=True, n_fingers=n_fingers, labels=labels,
                             flush_each=fmt == "jsonl" or target.kind == "stream",
-                            name=target.name)
+                            name=target.name, layout=layout)
     except BaseException:
         stream.close()
         raise
