@@ -16,8 +16,8 @@ from softgrasp_cli.pipeline import contact_patches, pose_patches, prepare
 from softgrasp_cli.simulate import load
 
 #: (file, --drive) of each run.
-RUNS = (("bar_fig10.yaml", "auto"), ("bottle.yaml", "auto"), ("bottle_poses.yaml", "auto"),
-        ("bottle_poses.yaml", "independent"))
+RUNS = (("bar_fig10.yaml", "auto"), ("bottle.yaml", "auto"), ("can_fingers.yaml", "auto"),
+        ("bottle_poses.yaml", "auto"), ("bottle_poses.yaml", "independent"))
 FOLDER = Path(__file__).resolve().parents[1] / "configs" / "examples"
 
 
