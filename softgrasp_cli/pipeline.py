@@ -20,6 +20,7 @@ from .contact.gripper import Gripper, pad_corners, placements
 from .contact.mesh import MeshError, PreparedMesh, implausible, load_mesh
 from .contact.patch import Patch, press_pad
 from .contact.placement import touch_along_path
+from .contact.settle import Press, Settled, settle
 from .errors import OutOfRange, WorkerLost
 from .frames import pad_frame
 from .input import Candidate, ContactParams, InputError, Job, build_gripper, load_job, pad_shape
@@ -283,8 +284,14 @@ def _score(scene: Scene, candidate: Candidate) -> GraspRecord:
         patches, hits = contact_patches(scene, candidate), []
     else:
         patches, hits = pose_patches(scene, candidate)
-    fingers = tuple(_finger(p, c) for p, _, _ in patches)
     missing = [str(k + 1) for k, (p, _, _) in enumerate(patches) if not p.in_contact]
+    settled, gravity = None, candidate.gravity_direction
+    if c.settle and not hits and not missing:
+        patches, settled = settle_grasp(scene, candidate, patches)
+        if settled.failure is not None:
+            return _unsettled(scene, candidate, patches, settled)
+        gravity = None if gravity is None else settled.rotation.T @ gravity  # the object turned
+    fingers = tuple(_finger(p, c) for p, _, _ in patches)
     if hits or missing:
         status, code = (Status.COLLISION, Reason.COLLISION) if hits else (Status.NO_CONTACT, Reason.NO_CONTACT)
         # no commas in free text: a reader that splits CSV lines on them stays aligned
@@ -304,10 +311,10 @@ def _score(scene: Scene, candidate: Candidate) -> GraspRecord:
     quality = grasp_quality(**grasp, f_max=c.f_max, gws=c.gws)
     t1 = np.array([t for _, _, t in patches])
     weight, holding, warnings = None, None, scene.warnings + candidate.warnings
-    if candidate.gravity_direction is not None:
-        weight = max_weight(candidate.gravity_direction, **grasp, f_max=c.f_max, gws=c.gws)
+    if gravity is not None:
+        weight = max_weight(gravity, **grasp, f_max=c.f_max, gws=c.gws)
         if weight >= mg:
-            holding, note = _holding(candidate.gravity_direction, mg, grasp, t1, c)
+            holding, note = _holding(gravity, mg, grasp, t1, c)
             warnings += (note,) if note else ()
             if holding is not None:
                 fingers = tuple(_with_holding(f, holding, k) for k, f in enumerate(fingers))
@@ -324,6 +331,52 @@ def _score(scene: Scene, candidate: Candidate) -> GraspRecord:
         max_weight=weight, holding_gap=holding.gap if holding is not None else None,
         q_linearised=q_lin, epsilon=epsilon,
         fingers=fingers, reason=quality.reason, reason_code=quality.reason_code, warnings=warnings,
+        **_motion(settled),
+    )
+
+
+def settle_grasp(scene: Scene, candidate: Candidate, patches) -> tuple[list, Settled]:
+    """A grasp's ``(patch, normal, t1)`` per finger where the object comes to rest between
+    the pads (``contact.settle``, docs/quality.md "Settled contact"), and the motion; the
+    patches as given when it does not come to rest."""
+    c = scene.contact
+    if candidate.contacts is not None:
+        presses = [Press(p.pad) for p, _, _ in patches]
+    else:  # each pad within its finger's closing, as pose_patches pressed it
+        places = placements(scene.gripper, candidate.pose, candidate.width)
+        presses = [Press(p.pad, 0.0, place.travel) if place.path is None
+                   else Press(p.pad, -c.h_max, 2.0 * c.h_max)  # about its touch along the path
+                   for (p, _, _), place in zip(patches, places)]
+    settled = settle(scene.mesh, [p for p, _, _ in patches], presses, scene.center_of_mass, h_max=c.h_max,
+                     press=c.press, stiffness=c.stiffness, f_max=c.f_max)
+    if settled.failure is not None:
+        return patches, settled
+    return list(zip(settled.patches, settled.normals, settled.t1)), settled
+
+
+def _motion(settled) -> dict:
+    """The record's settle fields."""
+    if settled is None:
+        return {}
+    return dict(settle_angle=settled.angle, settle_axis=tuple(float(v) for v in settled.axis),
+                settle_translation=tuple(float(v) for v in settled.translation))
+
+
+def _unsettled(scene: Scene, candidate: Candidate, patches, settled) -> GraspRecord:
+    """The record of a grasp that does not come to rest: q = 0 when the object would twist
+    out, an error when no balance was found."""
+    warnings = scene.warnings + candidate.warnings
+    if not settled.twists_out:
+        return GraspRecord(id=candidate.id, status=Status.ERROR, reason_code=Reason.SETTLE_NOT_CONVERGED,
+                           error=f"{scene.source}: candidate {candidate.id}: contact.settle: {settled.failure}",
+                           warnings=warnings)
+    mg = scene.mass * scene.gravity
+    return GraspRecord(
+        id=candidate.id, status=Status.OK, q=0.0, q_lower=0.0, q_upper=0.0, mg=mg, stable=False, margin=-mg,
+        max_weight=0.0 if candidate.gravity_direction is not None else None,
+        fingers=tuple(_finger(p, scene.contact) for p, _, _ in patches),
+        reason=f"would twist out: {settled.failure}", reason_code=Reason.WOULD_TWIST_OUT, warnings=warnings,
+        **_motion(settled),
     )
 
 

@@ -25,6 +25,9 @@ class Reason(str, enum.Enum):
     NEAR_SYMMETRIC = "near_symmetric"
     UNVERIFIED_OPTIMUM = "unverified_optimum"
     BRACKET_CAPPED = "bracket_capped"
+    # contact.settle: q = 0, or no result
+    WOULD_TWIST_OUT = "would_twist_out"
+    SETTLE_NOT_CONVERGED = "settle_not_converged"
     # status error
     INVALID_INPUT = "invalid_input"
     INTERNAL_ERROR = "internal_error"
@@ -41,6 +44,10 @@ DESCRIPTIONS = {
     Reason.NEAR_SYMMETRIC: "near-symmetric grasp: the minimisers nearly form a curve; q was searched along it and the lower bound not refined",
     Reason.UNVERIFIED_OPTIMUM: "no exact optimum was verified; q is the best support value found",
     Reason.BRACKET_CAPPED: "the lower bound was capped after its refinement rounds",
+    Reason.WOULD_TWIST_OUT: ("q = 0: with contact.settle, the object would turn more than 30 degrees, lose a "
+                             "pad's contact or push a pad beyond its travel before the pressures balance"),
+    Reason.SETTLE_NOT_CONVERGED: ("status error: with contact.settle, no pose where the pressures balance was "
+                                  "found (the message gives the residual)"),
     Reason.INVALID_INPUT: "status error: the candidate is invalid (the message names the file and the field)",
     Reason.INTERNAL_ERROR: "status error: an unexpected failure inside softgrasp (a bug; please report it)",
 }

@@ -43,3 +43,12 @@ ZERO_FORCE = 1e-12
 #: SERVO_TRAVEL``; the bundled examples sag 0.001-0.4 mm at 0.9 of their limit) and far
 #: below a slip's travel in the hold time (decimetres to metres at 1.1 of it).
 SIM_HELD = 1e-3
+
+#: Settled contact (contact.settle) ends where the net pressure wrench is this fraction of the
+#: squeeze (the sum of the pads' forces; moments over the grasp's size): far below what a
+#: change of Q by its own tolerance needs, and well above the rounding of the integrals.
+SETTLE_RESIDUAL = 1e-9
+
+#: Largest rotation (rad, 30 degrees) of a settling object: beyond it the small motion the
+#: pads' soft layers take up has become the object turning out of the hand (would_twist_out).
+SETTLE_ROTATION = 0.5235987755982988

@@ -111,7 +111,7 @@ def test_one_defaults_file_in_the_package_with_the_paper_values():
     assert not (ROOT / "configs" / "defaults.yaml").exists()
     d = load_defaults()
     assert d["contact"] == {"mu": 0.8, "f_max": 15.0, "h_max": 0.001, "stiffness": None,
-                            "press": "depth", "gws": "linf", "e_n": None}
+                            "press": "depth", "gws": "linf", "e_n": None, "settle": False}
     assert d["gravity"] == 9.81
     # the schema shows the same defaults (they are read from the file, not written twice)
     contact = candidate_schema()["$defs"]["ContactParams"]["properties"]
@@ -122,7 +122,7 @@ def test_one_defaults_file_in_the_package_with_the_paper_values():
 @pytest.mark.parametrize("text,match", [
     ("contact: {mu: 0.8}\ngravity: 9.81\n", r"contact: missing required key 'f_max'"),
     ("contact: {mu: 0, f_max: 15, h_max: 0.001, stiffness: null, press: depth, gws: linf, "
-     "e_n: null}\ngravity: 9.81\n", r"contact.mu: must be > 0, got 0"),
+     "e_n: null, settle: false}\ngravity: 9.81\n", r"contact.mu: must be > 0, got 0"),
     ("contact: {}\n", "expected a mapping with keys contact and gravity"),
 ])
 def test_bad_defaults_file(tmp_path, text, match):
@@ -296,7 +296,7 @@ CONTACT_PARAM_ERRORS = [
     ("{gws: l2}", r"contact.gws: must be one of 'linf', 'l1'; got 'l2'"),
     ("{e_n: -0.001}", r"contact.e_n: must be >= 0, got -0.001"),
     ("{muu: 0.5}", r"contact: unknown key 'muu'; did you mean 'mu'\? \(valid keys: mu, "
-                   r"f_max, h_max, stiffness, press, gws, e_n\)"),
+                   r"f_max, h_max, stiffness, press, gws, e_n, settle\)"),
     ("{h_max: .nan}", "contact.h_max: must be a finite number, got nan"),
     ("[0.8]", "contact: expected a mapping"),
 ]

@@ -116,8 +116,8 @@ def flat(record: dict) -> dict:
                         row.update({f"{name}_{a}_{k}": (v or [None] * 3)[i] for i, a in enumerate("xyz")})
                     else:
                         row[f"{name}_{k}"] = v
-        elif key == "worst_gravity":
-            row.update({f"worst_gravity_{a}": (value or [None] * 3)[i] for i, a in enumerate("xyz")})
+        elif key in ("worst_gravity", "settle_axis", "settle_translation"):
+            row.update({f"{key}_{a}": (value or [None] * 3)[i] for i, a in enumerate("xyz")})
         elif key != "labels":
             row[key] = value
     return row

@@ -47,7 +47,8 @@ def test_record_to_dict_plain_types():
     d = sio.record_to_dict(sample_records()[0])
     assert list(d) == ["id", "status", "object", "source", "q", "q_lower", "q_upper", "mg", "stable", "margin",
                        "worst_gravity", "max_weight", "holding_gap", "q_linearised", "epsilon", "fingers",
-                       "reason", "reason_code", "error", "labels", "warnings"]
+                       "reason", "reason_code", "error", "settle_angle", "settle_axis", "settle_translation",
+                       "labels", "warnings"]
     assert d["reason_code"] is None
     assert sio.record_to_dict(sample_records()[1])["reason_code"] == "no_contact"
     assert d["status"] == "ok" and type(d["status"]) is str
@@ -167,11 +168,13 @@ def test_csv_round_trip_to_file(tmp_path):
     text = path.read_text()
     header = text.splitlines()[0].split(",")
     assert header == sio.csv_header(3)
-    assert header[:21] == ["id", "status", "object", "source", "q", "q_lower", "q_upper", "mg",
+    assert header[:28] == ["id", "status", "object", "source", "q", "q_lower", "q_upper", "mg",
                            "stable", "margin", "worst_gravity_x", "worst_gravity_y",
                            "worst_gravity_z", "max_weight", "holding_gap", "q_linearised",
-                           "epsilon", "reason", "reason_code", "error", "warnings"]
-    assert header[21:33] == ["e_n_1", "contact_area_1", "force_1", "cop_x_1", "cop_y_1",
+                           "epsilon", "reason", "reason_code", "error", "settle_angle",
+                           "settle_axis_x", "settle_axis_y", "settle_axis_z", "settle_translation_x",
+                           "settle_translation_y", "settle_translation_z", "warnings"]
+    assert header[28:40] == ["e_n_1", "contact_area_1", "force_1", "cop_x_1", "cop_y_1",
                              "cop_z_1", "depth_1", "hold_f_n_1", "hold_f_t_x_1", "hold_f_t_y_1",
                              "hold_f_t_z_1", "hold_tau_1"]
     assert header[-1] == "hold_tau_3"

@@ -11,4 +11,5 @@ contact:
   press: depth     # depth (press exactly h_max) | force (press until f_max; needs stiffness)
   gws: linf        # linf (eq. 7, per finger) | l1 (sum of normal forces)
   e_n: null        # m; when set, overrides every patch's computed e_n (the paper's Fig. 10)
+  settle: false    # true: the object comes to rest between the pads before Q (docs/quality.md)
 gravity: 9.81      # m/s^2

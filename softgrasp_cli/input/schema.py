@@ -411,6 +411,15 @@ def _default(key: str, section: str | None = "contact"):
     return table.get(key)
 
 
+def _flag(value) -> bool:
+    if not isinstance(value, bool):
+        raise Invalid(f"expected true or false, got {describe(value)}")
+    return value
+
+
+Flag = Annotated[Any, PlainValidator(_flag), WithJsonSchema({"type": "boolean"})]
+
+
 class ContactParams(Model):
     """Contact and friction parameters, shared by every finger of the file."""
 
@@ -431,6 +440,9 @@ class ContactParams(Model):
                                                                 "l1 summed")
     e_n: Bounded("e_n") | None = Field(_default("e_n"), description="m; when given, replaces "
                                                                  "every patch's e_n")
+    settle: Flag = Field(_default("settle"), description="let the object come to rest between "
+                                                         "the pads before Q is judged "
+                                                         "(docs/quality.md)")
 
     rules: ClassVar[dict] = {
         "if": {"required": ["press"], "properties": {"press": {"const": "force"}}},

@@ -53,7 +53,10 @@ class GraspRecord:
     ``reason`` or ``error`` (every ``q = 0`` and every error has one). ``object`` is the
     object's name and ``source`` the candidate file as given, so that records of several
     files stay told apart; ``labels`` maps a grasp data set's per-grasp labels (their path
-    below ``grasps/qualities/`` of an ACRONYM file) to their values.
+    below ``grasps/qualities/`` of an ACRONYM file) to their values. With
+    ``contact.settle``, ``settle_angle`` (rad), ``settle_axis`` (unit) and
+    ``settle_translation`` (m) are the object's motion to rest, ``X -> c + R (X - c) + t``
+    in the object frame as placed, and the fingers report the settled patches.
     """
 
     id: str
@@ -75,5 +78,8 @@ class GraspRecord:
     reason: str | None = None
     reason_code: Reason | None = None
     error: str | None = None
+    settle_angle: float | None = None
+    settle_axis: tuple[float, float, float] | None = field(default=None, metadata=VECTOR)
+    settle_translation: tuple[float, float, float] | None = field(default=None, metadata=VECTOR)
     labels: dict | None = None
     warnings: tuple[str, ...] = field(default_factory=tuple)

@@ -53,6 +53,8 @@ def finger_contacts(scene: pipeline.Scene, candidate) -> tuple[FingerContact, ..
         pressed = pipeline.contact_patches(scene, candidate)
     else:
         pressed = pipeline.pose_patches(scene, candidate)[0]
+    if scene.contact.settle and all(p.in_contact for p, _, _ in pressed):  # the pose scoring judges
+        pressed = pipeline.settle_grasp(scene, candidate, pressed)[0]
     return tuple(FingerContact(p, np.asarray(n, float), np.asarray(t, float), cluster_faces(scene.mesh, p))
                  for p, n, t in pressed)
 

@@ -1,0 +1,455 @@
+"""Settled contact: the small rigid motion of the object under which the pads' pressures balance.
+
+docs/quality.md, "Settled contact". The pads stay where the grasp put them; the object moves
+by ``X -> c + R (X - c) + t`` about its centre of mass ``c``, in the object frame as placed
+(the *world* here). Moving the object is moving each pad by the inverse, so every state is
+pressed afresh by ``patch.press_pad`` and its integrals stay exact; depth mode keeps each
+pad's pressed plane fixed in the world, force mode each pad's force at its target.
+
+The unknowns are the motions along the wrenches the pads' normal pressures can exert (for two
+opposed pads: the translation along the closing axis and the rotations about the two axes of
+the pad plane) that those pressures resist; sliding in a pad plane, turning about a pad normal
+(and turning a sphere about its centre) are held by friction and stay zero. Damped Newton
+steps (Levenberg-Marquardt in a trust region on how far the pads' corners move) on a Jacobian
+in closed form from the patch moments: a small motion changes the displacement ``u`` by an
+affine function on every contact piece, and the contact region's edge moves only where
+``u = 0``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import tolerances
+from . import integrate, pads, placement
+from ..frames import pad_frame
+from .mesh import PreparedMesh
+from .patch import Patch, press_pad
+
+#: Newton steps before the search gives up (``settle_not_converged``); a grasp that settles
+#: takes 2 to 6.
+ITERATIONS = 30
+
+#: Damped steps tried from one state before the search gives up; the damping (of
+#: Levenberg-Marquardt, in units of 1 / h_max^2 against the Jacobian per unit corner motion)
+#: starts at ``DAMPING_START`` and grows by ``DAMPING_UP`` per failed step, while the trust
+#: radius (h_max at most) halves.
+ATTEMPTS = 6
+DAMPING_START = 1e-6
+DAMPING_UP = 10.0
+
+#: A pressure wrench direction is an unknown when its singular value is at least this
+#: fraction of the largest: normals opposed to rounding leave values near 1e-16.
+SPAN = 1e-6
+
+#: The pressures resist a motion when moving the pads' corners by h_max that way changes
+#: their net wrench by at least this fraction of the squeeze; the wrench along motions they do
+#: not resist (a sphere turning about its centre) is friction's to hold.
+RANGE = 1e-3
+
+#: Newton steps over which the residual must at least halve: a search that creeps on (each
+#: step a little lower, the object turning on) has no balanced pose nearby to converge to.
+STALL = 8
+
+#: A search that creeps while the squeeze (the sum of the pads' forces) has fallen below this
+#: fraction of the squeeze as placed is the object turning out of the grip (would_twist_out).
+LETTING_GO = 0.1
+
+#: A pad's pressed plane is where depth mode keeps it when within this fraction of h_max;
+#: beyond, it is pressed again to the plane (the forces then differ by under 1e-12).
+PLANE = 1e-12
+
+
+@dataclass(frozen=True, slots=True)
+class Press:
+    """How a pad is pressed again at a moved pose (``patch.press_pad``'s limits).
+
+    Attributes
+    ----------
+    pad : PadShape
+    start : float or None
+        Depth (m, along the normal from the pad's point) where the pad starts.
+    travel : float or None
+        Farthest (m) the pad may slide from ``start`` before touching.
+    """
+
+    pad: pads.PadShape
+    start: float | None = None
+    travel: float | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Settled:
+    """A grasp at rest, or why it does not come to rest.
+
+    Attributes
+    ----------
+    patches : tuple of Patch
+        Object frame, at the settled pose (the given patches when it does not settle).
+    normals, t1 : (m, 3) float
+        Each pad's pressing direction and first axis, object frame.
+    rotation : (3, 3) float
+        ``R`` of the object's motion ``X -> c + R (X - c) + t``.
+    translation : (3,) float
+        ``t``, m.
+    residual : float
+        Largest component of the net pressure wrench over the squeeze (moments over the
+        grasp's size), along the unknowns.
+    iterations : int
+        Newton steps taken.
+    failure : str or None
+        Why the object does not settle: ``twist`` text (it would twist out) or ``converge``
+        text (no convergence); None when it settles.
+    twists_out : bool
+        The failure is a twist out (a rotation over ``tolerances.SETTLE_ROTATION``, a pad
+        losing contact or beyond its travel).
+    """
+
+    patches: tuple
+    normals: np.ndarray
+    t1: np.ndarray
+    rotation: np.ndarray
+    translation: np.ndarray
+    residual: float
+    iterations: int
+    failure: str | None = None
+    twists_out: bool = False
+
+    @property
+    def angle(self) -> float:
+        """Rotation angle of ``R``, rad."""
+        return rotation_angle(self.rotation)
+
+    @property
+    def axis(self) -> np.ndarray:
+        """Unit rotation axis of ``R``, object frame; zeros for no rotation."""
+        v = _vee(self.rotation - self.rotation.T)
+        length = float(np.linalg.norm(v))
+        return v / length if length > 0.0 else np.zeros(3)
+
+
+def rotation_angle(r: np.ndarray) -> float:
+    """The angle (rad) of a rotation matrix, accurate for small angles too."""
+    return float(np.arctan2(np.linalg.norm(_vee(r - r.T)) / 2.0, (np.trace(r) - 1.0) / 2.0))
+
+
+def rotation(omega) -> np.ndarray:
+    """(3, 3) the rotation by the vector ``omega`` (its length in rad), Rodrigues' formula."""
+    omega = np.asarray(omega, dtype=np.float64)
+    angle = float(np.linalg.norm(omega))
+    k = _hat(omega)
+    if angle < 1e-8:  # the series to the last digit
+        return np.eye(3) + k + k @ k / 2.0
+    return np.eye(3) + np.sin(angle) / angle * k + (1.0 - np.cos(angle)) / angle**2 * (k @ k)
+
+
+def pressure_wrench(points, normals, forces, center) -> np.ndarray:
+    """(6,) net force and moment about ``center`` of normal forces ``forces`` along
+    ``normals`` at ``points`` (object frame, m, N)."""
+    f = np.asarray(forces, float)[:, None] * np.asarray(normals, float)
+    return np.concatenate([f.sum(axis=0), np.cross(np.asarray(points, float) - center, f).sum(axis=0)])
+
+
+def settle(mesh: PreparedMesh, patches, presses, center, *, h_max: float, press: str = "depth",
+           stiffness: float | None = None, f_max: float | None = None) -> Settled:
+    """The pose where the pads' normal pressures on the object balance.
+
+    Parameters
+    ----------
+    mesh : PreparedMesh
+    patches : sequence of Patch
+        Every pad pressed at the grasp (all in contact), object frame.
+    presses : sequence of Press
+        How each pad is pressed again.
+    center : (3,) float
+        Centre of mass, m.
+    h_max, press, stiffness, f_max
+        As ``patch.press_pad``: the grasp's pressing.
+
+    Returns
+    -------
+    settled : Settled
+    """
+    c = np.asarray(center, dtype=np.float64)
+    world = _World(mesh, tuple(patches), tuple(presses), c, h_max, press, stiffness, f_max)
+    state = _State(np.eye(3), np.zeros(3), world.patches)
+    w = world.wrench(state)[0]
+    if np.max(np.abs(w)) <= tolerances.SETTLE_RESIDUAL:  # balanced as placed: nothing moves
+        return world.result(state, float(np.max(np.abs(w))), 0)
+    damping, balance, reach = 0.0, None, h_max
+    history, squeeze0 = [], sum(p.volume for p in world.patches)
+    for iteration in range(ITERATIONS + 1):
+        model = world.model(state, balance)
+        balance = model.range  # what the pressures resist as placed, they must balance
+        res = float(np.max(np.abs(model.range.T @ w)))
+        if res <= tolerances.SETTLE_RESIDUAL:
+            return world.result(state, res, iteration)
+        if iteration == ITERATIONS:
+            break
+        squeeze = sum(p.volume for p in state.patches)
+        for _ in range(ATTEMPTS):
+            trial, failure = world.moved(state, model.step(w, damping, reach))
+            if trial is not None:
+                trial_w = world.wrench(trial)[0]
+                # a step that lets go of the object is no way to balance it
+                if (np.linalg.norm(model.range.T @ trial_w) < (1.0 - 1e-4) * np.linalg.norm(model.range.T @ w)
+                        and sum(p.volume for p in trial.patches) > 0.5 * squeeze):
+                    break
+                failure = None
+            damping = max(DAMPING_UP * damping, DAMPING_START)
+            reach /= 2.0
+        else:
+            if failure is not None:
+                return world.result(state, res, iteration, failure, twists_out=True)
+            return world.result(state, res, iteration, (
+                f"no step lowers the residual {res:.3g} of the squeeze after {iteration} steps (turned "
+                f"{np.degrees(rotation_angle(state.rotation)):.3g} degrees)"))
+        state, w = trial, trial_w
+        history.append(float(np.linalg.norm(balance.T @ w)))
+        if len(history) > STALL and history[-1] > 0.5 * history[-1 - STALL]:
+            res = float(np.max(np.abs(balance.T @ w)))
+            held = sum(p.volume for p in state.patches) / squeeze0
+            if rotation_angle(state.rotation) > 0.95 * tolerances.SETTLE_ROTATION:
+                return world.result(state, res, iteration + 1, (
+                    f"the object turns on to {np.degrees(rotation_angle(state.rotation)):.3g} degrees (the bound "
+                    f"is {np.degrees(tolerances.SETTLE_ROTATION):.3g}) with the pressures still unbalanced by "
+                    f"{res:.3g} of the squeeze"), twists_out=True)
+            if held < LETTING_GO:
+                return world.result(state, res, iteration + 1, (
+                    f"the object turns out of the pads' grip: {np.degrees(rotation_angle(state.rotation)):.3g} "
+                    f"degrees after {iteration + 1} steps with the squeeze down to {100 * held:.2g} % and the "
+                    f"pressures still unbalanced by {res:.3g} of it"), twists_out=True)
+            return world.result(state, res, iteration + 1, (
+                f"the search creeps (no balanced pose nearby?): turned "
+                f"{np.degrees(rotation_angle(state.rotation)):.3g} degrees after {iteration + 1} steps with the "
+                f"residual still {res:.3g} of the squeeze"))
+        damping = damping / DAMPING_UP if damping > DAMPING_START else 0.0
+        reach = min(2.0 * reach, h_max)
+    return world.result(state, res, ITERATIONS, f"not converged in {ITERATIONS} steps "
+                                                f"(residual {res:.3g} of the squeeze)")
+
+
+@dataclass(frozen=True, slots=True)
+class _Model:
+    """The linear model of the scaled wrench at a state, in motions that move the pads'
+    corners by unit length: ``range`` (6, k), the wrench directions to balance; a step to
+    cancel the wrench along them."""
+
+    range: np.ndarray
+    left: np.ndarray  # (k, j) and sigma (j,), motions (6, j) twists: the SVD of the model
+    sigma: np.ndarray
+    motions: np.ndarray
+    h_max: float
+    arms: np.ndarray
+
+    def step(self, w: np.ndarray, damping: float, radius: float) -> np.ndarray:
+        """(6,) world twist of a damped Newton step (Levenberg-Marquardt, ``damping`` in
+        units of ``1 / h_max^2``), shortened so that no pad corner moves more than
+        ``radius`` (m) along its normal."""
+        lam = damping / self.h_max**2
+        twist = self.motions @ (-(self.sigma / (self.sigma**2 + lam)) * (self.left.T @ (self.range.T @ w)))
+        reach = float(np.max(np.abs(self.arms @ twist)))
+        return twist * min(1.0, radius / reach) if reach > 0.0 else twist
+
+
+@dataclass(frozen=True, slots=True)
+class _State:
+    rotation: np.ndarray
+    translation: np.ndarray
+    patches: tuple
+
+
+class _World:
+    """The pads as placed (world frame) and how to press them against the moved object."""
+
+    def __init__(self, mesh, patches, presses, center, h_max, press, stiffness, f_max):
+        self.mesh, self.patches, self.presses, self.center = mesh, patches, presses, center
+        self.h_max, self.press, self.stiffness, self.f_max = h_max, press, stiffness, f_max
+        self.frames = np.array([p.frame for p in patches])  # rows n, t1, t2 per pad
+        self.origins = np.array([p.origin for p in patches])
+        # pad coordinates are the world's: the depth of each pressed plane stays
+        self.planes = np.array([_plane(p) for p in patches])
+        # force mode: a pad short of its force at h_max stopped there, and stays as in depth mode
+        self.follows = [press == "force" and p.depth < h_max for p in patches]
+        corners = self._corners(patches)
+        # the grasp's size: moments are compared with forces over it
+        self.size = max(float(np.max(np.linalg.norm(np.concatenate(corners) - center, axis=1))), tolerances.TINY)
+        self.scale = np.concatenate([np.ones(3), np.full(3, 1.0 / self.size)])
+        self.basis = self._unknowns()
+        # how a twist (dt, d omega) moves each pad's corners along its normal
+        self.corner_arms = np.concatenate([
+            np.hstack([np.broadcast_to(f[0], (4, 3)), np.cross(xyz - center, f[0])])
+            for f, xyz in zip(self.frames, corners)])
+
+    def _corners(self, patches):
+        """(4, 3) per pad: the corners of its bounds, world."""
+        out = []
+        for f, o, p in zip(self.frames, self.origins, patches):
+            (x0, y0), (x1, y1) = p.pad.bounds
+            xy = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
+            out.append(o + xy[:, :1] * f[1] + xy[:, 1:] * f[2])
+        return out
+
+    def _unknowns(self) -> np.ndarray:
+        """(6, r) orthonormal basis of the scaled pressure wrenches (force, moment / size)."""
+        n, t1, t2 = self.frames[:, 0], self.frames[:, 1], self.frames[:, 2]
+        zero = np.zeros_like(n)
+        arm = np.cross(self.origins - self.center, n) / self.size
+        rows = np.concatenate([np.hstack([n, arm]), np.hstack([zero, t1]), np.hstack([zero, t2])])
+        _, s, vt = np.linalg.svd(rows)
+        return vt[s > SPAN * s[0]].T
+
+    def wrench(self, state: _State) -> tuple[np.ndarray, float]:
+        """Scaled net pressure wrench (world) about the moved centre of mass, and the squeeze."""
+        volumes = np.array([p.volume for p in state.patches])
+        cops = np.array([p.cop for p in state.patches])
+        points = (cops - self.center) @ state.rotation.T + self.center + state.translation
+        squeeze = float(volumes.sum())
+        w = pressure_wrench(points, self.frames[:, 0], volumes, self.center + state.translation)
+        return w * self.scale / squeeze, squeeze
+
+    def model(self, state: _State, balance: np.ndarray | None = None) -> _Model:
+        """The Jacobian at ``state`` in unit corner motions along the unknowns, for the wrench
+        along ``balance`` (6, k); by default along the range of the Jacobian, the directions
+        where the pressures resist a motion."""
+        w, squeeze = self.wrench(state)
+        twists = self.scale[:, None] * self.basis  # the unknowns as twists (dt, d omega)
+        jac, grow = self.jacobian(state)
+        # the residual is the wrench over the squeeze, which moves too
+        a = ((jac * self.scale[:, None] - np.outer(w, grow)) / squeeze) @ twists
+        corners = self.corner_arms @ twists
+        whiten = np.linalg.qr(corners, mode="r")
+        unit = np.linalg.solve(whiten.T, a.T).T  # per unit corner motion
+        if balance is None:
+            u, sigma, _ = np.linalg.svd(unit, full_matrices=False)
+            balance = u[:, sigma * self.h_max >= RANGE]
+        left, sigma, vt = np.linalg.svd(balance.T @ unit, full_matrices=False)
+        keep = sigma > 1e-12 * sigma[0] if len(sigma) else np.zeros(0, bool)
+        motions = twists @ np.linalg.solve(whiten, vt[keep].T)
+        return _Model(balance, left[:, keep], sigma[keep], motions, self.h_max, self.corner_arms)
+
+    def jacobian(self, state: _State) -> tuple[np.ndarray, np.ndarray]:
+        """(6, 6) derivative of the world wrench (per unit stiffness) by a world twist
+        ``(dt, d omega)`` about the moved centre of mass, and (6,) that of the squeeze."""
+        c = self.center + state.translation
+        jac = np.zeros((6, 6))
+        net, squeeze = np.zeros(3), np.zeros(6)
+        for k, patch in enumerate(state.patches):
+            n, t1, t2 = self.frames[k]
+            o = self.origins[k]
+            (g0, gx, gy), i0, ix, iy, mom = _first_order(patch, n, t1, t2, o, _plane(patch), c)
+            if self.follows[k]:
+                if patch.depth < self.h_max:
+                    shift = -i0 / mom[0]  # the pad follows to keep its force
+                else:  # pressed h_max beyond its first touch, which moves
+                    j, x, y = _deepest(patch)
+                    shift = g0[j] + gx[j] * x + gy[j] * y
+                i0, ix, iy = i0 + mom[0] * shift, ix + mom[1] * shift, iy + mom[2] * shift
+            jac[:3] += np.outer(n, i0)
+            jac[3:] += (np.outer(np.cross(o - c, n), i0) + np.outer(np.cross(t1, n), ix)
+                        + np.outer(np.cross(t2, n), iy))
+            net += patch.volume * n
+            squeeze += i0
+        jac[3:, :3] += _hat(net)  # the moment's centre moves with the object
+        return jac, squeeze
+
+    def moved(self, state: _State, step) -> tuple[_State | None, str | None]:
+        """The state after a world twist ``step``, or None and why it is out of reach."""
+        r = rotation(step[3:]) @ state.rotation
+        t = state.translation + step[:3]
+        angle = rotation_angle(r)
+        if angle > tolerances.SETTLE_ROTATION:
+            return None, (f"the object would turn by {np.degrees(angle):.3g} degrees (more than "
+                          f"{np.degrees(tolerances.SETTLE_ROTATION):.3g})")
+        out = []
+        for k, patch in enumerate(state.patches):
+            pressed = self._press(k, r, t, patch)
+            if pressed is None:
+                return None, f"finger {k + 1} would lose contact or close beyond its travel"
+            out.append(pressed)
+        return _State(r, t, tuple(out)), None
+
+    def _press(self, k, r, t, previous: Patch) -> Patch | None:
+        """Pad ``k`` pressed against the object moved by ``(r, t)``, object frame."""
+        n, t1, _ = self.frames[k]
+        o = self.center + r.T @ (self.origins[k] - self.center - t)
+        normal, axis = r.T @ n, r.T @ t1
+        limits = self.presses[k]
+        kw = dict(pad_axis=axis, start=limits.start, travel=limits.travel)
+        if self.follows[k]:
+            patch = press_pad(self.mesh, o, normal, limits.pad, self.h_max, press="force",
+                              stiffness=self.stiffness, f_max=self.f_max, **kw)
+            return patch if patch.in_contact else None
+        plane = self.planes[k]
+        # the first touch at the new pose, on the faces the pad pressed last (press_pad finds
+        # the true one; where it lies elsewhere, the pad is pressed again below)
+        seen = placement.project(self.mesh, previous.faces, o, pad_frame(normal, axis))
+        guess = placement.first_touch(seen, limits.pad, -np.inf if limits.start is None else limits.start)
+        depth = plane - guess if guess is not None else self.h_max
+        patch = press_pad(self.mesh, o, normal, limits.pad, depth if depth > 0.0 else self.h_max, **kw)
+        if not patch.in_contact:
+            return None
+        touch = patch.touch - patch.frame[0] @ patch.origin
+        if abs(touch + patch.depth - plane) > PLANE * self.h_max:
+            if not plane - touch > 0.0:
+                return None
+            patch = press_pad(self.mesh, o, normal, limits.pad, plane - touch, **kw)
+        return patch if patch.in_contact else None
+
+    def result(self, state: _State, res: float, iterations: int, failure: str | None = None,
+               twists_out: bool = False) -> Settled:
+        normals = self.frames[:, 0] @ state.rotation  # rows R^T n
+        t1 = self.frames[:, 1] @ state.rotation
+        return Settled(state.patches, normals, t1, state.rotation, state.translation, res, iterations,
+                       failure, twists_out)
+
+
+def _first_order(patch: Patch, n, t1, t2, o, plane, c):
+    """Derivatives (6-vectors, by a world twist ``(dt, d omega)`` about ``c``) of
+    ``integral(u)``, ``integral(x u)`` and ``integral(y u)`` over a patch, the pieces'
+    ``(G0, Gx, Gy)`` (``du = -(G0 + Gx x + Gy y) . twist``) and the patch's area moments
+    ``[A, Sx, Sy]``.
+
+    A surface point at pad coordinates ``(x, y)`` is ``X = o + x t1 + y t2 + z n`` with
+    ``z = plane - u``; moving it by ``dX`` changes ``u`` by ``-m . dX``, ``m = n + b t1 + c t2``
+    the face's normal scaled to ``m . n = 1``.
+    """
+    p = patch.pieces
+    a, b, cc = p.u[:, 0], p.u[:, 1], p.u[:, 2]
+    m = n + b[:, None] * t1 + cc[:, None] * t2
+    e0 = (o - c) + (plane - a)[:, None] * n
+    e1 = t1 - b[:, None] * n
+    e2 = t2 - cc[:, None] * n
+    zero = np.zeros_like(m)
+    g0 = np.hstack([m, np.cross(e0, m)])
+    gx = np.hstack([zero, np.cross(e1, m)])
+    gy = np.hstack([zero, np.cross(e2, m)])
+    area, sx, sy, sxx, sxy, syy = integrate.moments(p.polygons, p.counts).T
+    i0 = -(area @ g0 + sx @ gx + sy @ gy)
+    ix = -(sx @ g0 + sxx @ gx + sxy @ gy)
+    iy = -(sy @ g0 + sxy @ gx + syy @ gy)
+    return (g0, gx, gy), i0, ix, iy, np.array([area.sum(), sx.sum(), sy.sum()])
+
+
+def _plane(patch: Patch) -> float:
+    """Pad-coordinate depth of a patch's pressed plane."""
+    return patch.touch - patch.frame[0] @ patch.origin + patch.depth
+
+
+def _deepest(patch: Patch) -> tuple[int, float, float]:
+    """The piece and the corner ``(x, y)`` of a patch where ``u`` is largest (its first touch)."""
+    p = patch.pieces
+    live = np.arange(p.polygons.shape[1])[None, :] < p.counts[:, None]
+    u = p.u[:, 0:1] + p.u[:, 1:2] * p.polygons[..., 0] + p.u[:, 2:3] * p.polygons[..., 1]
+    j, v = np.unravel_index(np.argmax(np.where(live, u, -np.inf)), u.shape)
+    return int(j), float(p.polygons[j, v, 0]), float(p.polygons[j, v, 1])
+
+
+def _hat(v) -> np.ndarray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def _vee(m) -> np.ndarray:
+    return np.array([m[2, 1], m[0, 2], m[1, 0]])
