@@ -247,7 +247,7 @@ def test_an_interrupted_stream_gets_no_footer(tmp_path):
 
 def test_ctrl_c_mid_run_leaves_no_file(tmp_path):
     batch = tmp_path / "batch.yaml"
-    batch.write_text(yaml.safe_dump(can_batch(120)))
+    batch.write_text(yaml.safe_dump(can_batch(2000)))  # still scoring when the signal comes
     folder = tmp_path / "out"
     folder.mkdir()
     proc = subprocess.Popen(softgrasp_argv("score", batch, "-o", folder / "s.parquet"),

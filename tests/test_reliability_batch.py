@@ -43,6 +43,14 @@ def batch(tmp_path_factory) -> Path:
     return path
 
 
+@pytest.fixture(scope="module")
+def long_batch(tmp_path_factory) -> Path:
+    """Long enough (some seconds on two workers) to be still scoring when a test signals it."""
+    path = tmp_path_factory.mktemp("long") / "can2000.yaml"
+    path.write_text(yaml.safe_dump(can_batch(2000), sort_keys=False))
+    return path
+
+
 # --------------------------------------------------------------------------------------
 # Exit codes (issue 10, item 4)
 
@@ -149,12 +157,12 @@ def _wait_for(predicate, timeout=60.0, proc=None) -> None:
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 @pytest.mark.parametrize("suffix,workers", [(".csv", 1), (".json", 2)])
-def test_a_signal_mid_write_exits_128_plus_it_and_leaves_no_temporary_file(batch, tmp_path, sig,
+def test_a_signal_mid_write_exits_128_plus_it_and_leaves_no_temporary_file(long_batch, tmp_path, sig,
                                                                            suffix, workers):
     folder = tmp_path / "out"
     folder.mkdir()
     out = folder / f"scores{suffix}"
-    proc = subprocess.Popen(softgrasp_argv("score", batch, "-o", out, "--workers", workers),
+    proc = subprocess.Popen(softgrasp_argv("score", long_batch, "-o", out, "--workers", workers),
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env())
     try:
         _wait_for(lambda: any(folder.iterdir()), proc=proc)  # the temporary file is open
