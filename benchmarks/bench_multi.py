@@ -6,8 +6,8 @@ touch, ``--repeats`` times. Per grasp the median; the table shows the median and
 the grasps, both as wall time (``time.perf_counter``) and as the process's CPU time
 (``time.process_time``, less moved by other work on a shared machine), in milliseconds, for
 ``gws`` "linf" and "l1", and the general solver's phases (the search for ``q``, the lower
-bound, and of it the convex hulls). Results print and are saved in
-``benchmarks/results/multi.json``.
+bound, and of it the convex hulls and the exact chart points; the hulls built per grasp).
+Results print and are saved in ``benchmarks/results/multi.json``.
 """
 
 from __future__ import annotations
@@ -69,37 +69,49 @@ def q_times(grasps, center, gws, repeats):
 
 
 def phases(grasps, center, repeats):
-    """Median CPU ms per grasp of the general solver's search, lower bound and hulls (linf)."""
-    spent = {"search": [], "lower bound": [], "of which hulls": []}
-    update = GrowingHull.update
-    hull_s = [0.0]
+    """Median CPU ms per grasp of the general solver's search, lower bound, and of the lower
+    bound the hulls and the exact chart points (linf), and the mean number of hulls."""
+    spent = {"search": [], "lower bound": [], "of which hulls": [], "of which exact chart points": [], "hulls per grasp": []}
+    clocked = {"of which hulls": (GrowingHull, "update"), "of which exact chart points": (bound, "chart_points")}
+    used = {k: [0.0, 0] for k in clocked}
 
-    def timed(*args, **kwargs):
-        start = time.process_time()
-        out = update(*args, **kwargs)
-        hull_s[0] += time.process_time() - start
-        return out
+    def timed(key, fn):
+        def run(*args, **kwargs):
+            start = time.process_time()
+            out = fn(*args, **kwargs)
+            used[key][0] += time.process_time() - start
+            used[key][1] += 1
+            return out
+        return run
 
-    GrowingHull.update = timed
+    originals = {k: getattr(owner, name) for k, (owner, name) in clocked.items()}
+    for k, (owner, name) in clocked.items():
+        setattr(owner, name, timed(k, originals[k]))
     try:
         for p, n, e in grasps:
             per = {k: [] for k in spent}
             for _ in range(repeats):
                 gr = make_grasp(p, n, default_t1(n), e, center, MU, F_MAX, False)
-                hull_s[0] = 0.0
+                for u in used.values():
+                    u[:] = [0.0, 0]
                 t0 = time.process_time()
                 S = search.minimise(gr)
                 t1 = time.process_time()
                 bound.lower_bound(gr, S, 1e-6)
                 t2 = time.process_time()
-                per["search"].append(t1 - t0)
-                per["lower bound"].append(t2 - t1)
-                per["of which hulls"].append(hull_s[0])
+                per["search"].append(1e3 * (t1 - t0))
+                per["lower bound"].append(1e3 * (t2 - t1))
+                for k in clocked:
+                    per[k].append(1e3 * used[k][0])
+                per["hulls per grasp"].append(used["of which hulls"][1])
             for k in spent:
-                spent[k].append(1e3 * statistics.median(per[k]))
+                spent[k].append(statistics.median(per[k]))
     finally:
-        GrowingHull.update = update
-    return {k: round(statistics.median(v), 3) for k, v in spent.items()}
+        for k, (owner, name) in clocked.items():
+            setattr(owner, name, originals[k])
+    out = {k: round(statistics.median(v), 3) for k, v in spent.items()}
+    out["hulls per grasp"] = round(statistics.mean(spent["hulls per grasp"]), 2)
+    return out
 
 
 def main(argv=None) -> dict:

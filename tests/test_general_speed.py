@@ -276,3 +276,39 @@ def test_growing_hull_inradius_of_cubes():
         hull.close()
     # too few points for a hull: no bound
     assert GrowingHull().update(corners[:3])[0] == 0.0
+
+
+@pytest.mark.parametrize("per_ring", [3, 8])
+def test_ring_offsets_lie_on_their_circles(per_ring):
+    # closed form: ring k of radius r_k holds r_k (cos t, sin t) at t = 2 pi (j + k/2) / n,
+    # the odd rings turned by half a step
+    radii = np.array([0.5, 1.0, 2.5])
+    got = bound._rings(radii, per_ring).reshape(len(radii), per_ring, 2)
+    for k, r in enumerate(radii):
+        t = 2 * np.pi * (np.arange(per_ring) + 0.5 * (k % 2)) / per_ring
+        assert np.allclose(got[k], r * np.column_stack([np.cos(t), np.sin(t)]), rtol=0, atol=1e-15)
+
+
+def test_refining_fewer_facets_a_round_gives_the_same_q(monkeypatch):
+    # q is the grasp's, not the refinement's: four pads 20 um off a tetrahedron's corners
+    # (the hull's first pass short at more than 24 facets), refined 24 facets a round, take
+    # one round more and reach the same q; both brackets hold it and close
+    rng = np.random.default_rng(0)
+    turn, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    a = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]]) / np.sqrt(3) @ turn.T
+    p = RADIUS * a + rng.normal(scale=2e-5, size=a.shape)
+    e = E_N * (1 + 1e-3 * rng.normal(size=4))
+    hulls = []
+    update = GrowingHull.update
+    monkeypatch.setattr(GrowingHull, "update", lambda self, *args, **kw: hulls.append(1) or update(self, *args, **kw))
+    runs = []
+    for facets in (bound.BAD_FACETS, 24):
+        monkeypatch.setattr(bound, "BAD_FACETS", facets)
+        hulls.clear()
+        runs.append((grasp_quality(p, -a, e, mu=MU, f_max=FMAX, center=np.zeros(3)), len(hulls)))
+    (now, rounds_now), (few, rounds_few) = runs
+    assert rounds_few > rounds_now
+    assert now.q == pytest.approx(few.q, rel=1e-12)
+    for r in (now, few):
+        assert r.q * (1 - 1e-6) <= r.q_lower <= r.q_upper == r.q
+        assert r.reason_code is None

@@ -12,6 +12,7 @@ maximisers, projected the same way. Facets too close get points above them.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -35,9 +36,11 @@ CHART_MAX = 24
 #: Facets whose normal is within this angle (rad) of a minimiser's get a boundary point of
 #: its structure above their centroid; the others a support point.
 NEAR_ANGLE = 0.45
-#: Cap on the refinement rounds of the lower bound, and facets refined per round.
+#: Cap on the refinement rounds of the lower bound, and facets refined per round: enough for
+#: the 30-60 short facets of a near-symmetric four-finger grasp's first hull (in the saddles
+#: between its paired minima), as an exact solve more costs far less than a round more.
 MAX_BRACKET_ROUNDS = 4
-BAD_FACETS = 24
+BAD_FACETS = 64
 #: Smoothing levels and Newton steps (each) of the support solves of the refinement.
 SUPPORT_LEVELS = (1e-2, 1e-3, 1e-4)
 SUPPORT_STEPS = 12
@@ -60,40 +63,29 @@ PROJECT_DONE = 1e-13
 PROJECT_RIDGE = 1e-14
 
 
-def chart_points(gr, opts, dzs, switches=CHART_SWITCHES):
+def chart_points(gr, charts, idx, dzs, switches=CHART_SWITCHES):
     """Points of W_int on the boundary around exact minimisers, all solved together.
 
-    dzs[k] (j, 2): offsets of the net force from minimiser ``opts[k]``'s along a basis
-    (e1, e2) of the plane orthogonal to its u*. Each point solves the exact conditions with
-    those two coordinates prescribed (Newton's method from a first-order prediction), first
-    with the minimiser's finger states; where the finger forces leave their sets, the
-    offending finger moves to the neighbouring state (at most ``switches`` times). Points
-    still outside are dropped. Returns the points (j, 3) and, per minimiser, which offsets
-    gave one (bool arrays).
+    dzs[k] (j, 2): offsets of the net force from minimiser ``charts.opts[idx[k]]``'s along
+    the basis (e1, e2) of the plane orthogonal to its u* (`Charts`). Each point solves the
+    exact conditions with those two coordinates prescribed (Newton's method from the
+    expansion's first-order prediction), first with the minimiser's finger states; where the
+    finger forces leave their sets, the offending finger moves to the neighbouring state (at
+    most ``switches`` times). Points still outside are dropped. Returns the points (j, 3)
+    and, per minimiser, which offsets gave one (bool arrays).
     """
-    n = layout(gr.m)
     sizes = [len(dz) for dz in dzs]
     if not sum(sizes):
         return np.zeros((0, 3)), [np.zeros(0, dtype=bool) for _ in dzs]
-    Ws = np.array([o.W for o in opts])
-    B = tangent_basis(Ws[:, :3])
-    e1, e2 = B[:, :, 0], B[:, :, 1]
-    Xc = np.array([o.X for o in opts])
-    kind = np.array([o.kind for o in opts])
-    stick = np.array([o.stick for o in opts])
-    z0 = np.array([[o.point @ e1[k], o.point @ e2[k]] for k, o in enumerate(opts)])
-    _, J, _, _ = conditions(gr, kind, stick, "chart", Xc, (e1, e2, z0))
-    E = np.zeros((n, 2))
-    E[1, 0] = E[2, 1] = 1.0
-    sens = _pinv_times(J, np.broadcast_to(E, (len(J), n, 2)))  # dX / dzeta, (k, n, 2)
-    own = np.repeat(np.arange(len(opts)), sizes)
+    own = np.repeat(np.asarray(idx, dtype=int), sizes)
     dz = np.concatenate(dzs)
-    X0 = Xc[own] + (sens[own] @ dz[..., None])[..., 0]
-    X0[:, 6] = Xc[own, 6]
-    zeta = z0[own] + dz
+    X0 = charts.Xc[own] + (charts.V[own] @ dz[..., None])[..., 0]
+    X0[:, 6] = charts.Xc[own, 6]
+    zeta = charts.Z0[own] + dz
     idx = np.arange(len(dz))
-    kind, stick = kind[own], stick[own]
-    E1, E2 = e1[own], e2[own]
+    kind = np.array([charts.opts[i].kind for i in own])
+    stick = np.array([charts.opts[i].stick for i in own])
+    E1, E2 = charts.E1[own], charts.E2[own]
     out, done = [], np.zeros(len(dz), dtype=bool)
     for rnd in range(switches + 1):
         Xs, res, wr, fns, _ = newton_exact(gr, kind, stick, "chart", X0, (E1[idx], E2[idx], zeta[idx]), max_iter=CHART_STEPS)
@@ -304,7 +296,7 @@ class Charts:
         self.gr, self.opts = gr, []
         n = layout(gr.m)
         self.Xc, self.V, self.X2 = np.zeros((0, n)), np.zeros((0, n, 2)), np.zeros((0, n, 3))
-        self.E1, self.E2 = np.zeros((0, 3)), np.zeros((0, 3))
+        self.E1, self.E2, self.Z0 = np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 2))
 
     def add(self, opts):
         """Expand the boundary pieces at the minimisers opts (list of `Optimum`); returns
@@ -335,6 +327,7 @@ class Charts:
         self.V = np.concatenate([self.V, V])
         self.X2 = np.concatenate([self.X2, -_pinv_times(J, D2)])  # second derivatives: (00, 01, 11)
         self.E1, self.E2 = np.concatenate([self.E1, e1]), np.concatenate([self.E2, e2])
+        self.Z0 = np.concatenate([self.Z0, z0])
         return list(range(len(self.opts) - k, len(self.opts)))
 
     def flatness(self, i):
@@ -420,8 +413,16 @@ class _Slot:
 def _rings(radii, per_ring):
     """(len(radii) * per_ring, 2) points on concentric circles, alternate rings rotated."""
     radii = np.asarray(radii, dtype=float)
-    ang = 2 * np.pi * (np.arange(per_ring)[None, :] + 0.5 * (np.arange(len(radii)) % 2)[:, None]) / per_ring
-    return (radii[:, None, None] * np.stack([np.cos(ang), np.sin(ang)], axis=2)).reshape(-1, 2)
+    return (radii[:, None, None] * _ring_pattern(per_ring)[np.arange(len(radii)) % 2]).reshape(-1, 2)
+
+
+@lru_cache(maxsize=None)
+def _ring_pattern(per_ring):
+    """(2, per_ring, 2) unit circle points of the even and the odd (rotated) rings (read-only)."""
+    ang = 2 * np.pi * (np.arange(per_ring)[None, :] + 0.5 * np.arange(2)[:, None]) / per_ring
+    pattern = np.stack([np.cos(ang), np.sin(ang)], axis=2)
+    pattern.setflags(write=False)
+    return pattern
 
 
 def support_forces(gr, dirs, duals):
@@ -533,7 +534,7 @@ def _refine(gr, S, tol, hull):
                 near_sel.append(np.flatnonzero(near))
                 far[near] = False
         if near_idx:  # exact boundary points (the expansion is what left these facets short)
-            cp, dones = chart_points(gr, [ringed[j] for j in near_idx], near_dz)
+            cp, dones = chart_points(gr, charts, near_idx, near_dz)
             new.append(cp)
             for sel, dn in zip(near_sel, dones):
                 far[sel[~dn]] = True
