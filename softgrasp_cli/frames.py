@@ -30,7 +30,7 @@ def pad_frame(normal, pad_axis=None) -> np.ndarray:
     n = checks.unit(normal, "normal")
     if pad_axis is None:
         t1 = default_t1(n[None])[0]
-        return np.stack([n, t1, np.cross(n, t1)])
+        return np.stack([n, t1, cross_rows(n, t1)])
     axis = np.asarray(pad_axis, dtype=np.float64)
     if axis.shape != (3,) or not np.all(np.isfinite(axis)):
         raise ValueError(f"expected finite pad_axis with shape (3,), got {axis!r}")
@@ -39,7 +39,7 @@ def pad_frame(normal, pad_axis=None) -> np.ndarray:
     if length < tolerances.PARALLEL * max(float(np.linalg.norm(axis)), tolerances.TINY):
         raise ValueError("pad_axis must not be parallel to the normal")
     t1 /= length
-    return np.stack([n, t1, np.cross(n, t1)])
+    return np.stack([n, t1, cross_rows(n, t1)])
 
 
 def matrix_from_quaternion(q) -> np.ndarray:

@@ -1,5 +1,5 @@
 """The compiled contact kernels against independent references: numpy's own sums, the
-Green's-theorem moments written with numpy, scipy's connected components, and shapely's
+Green's-theorem and radial moments written with numpy, scipy's connected components, and shapely's
 polygon differences for the hidden-surface removal.
 """
 
@@ -49,6 +49,74 @@ def test_moments_equal_greens_theorem_in_numpy_to_the_bit(cap):
     polygons[np.arange(cap)[None, :] >= counts[:, None]] = 7.0  # unused slots hold anything
     assert np.array_equal(integrate.moments(polygons, counts), green_moments(polygons, counts))
 
+
+
+def polar_radial_in_numpy(polygons, counts, origin):
+    """The radial moments as numpy computes them, every edge at once: ``r l + d^2 asinh(l/d)``
+    along each edge, times the edge line's signed distance (signed polar triangles)."""
+    cap = polygons.shape[1]
+    live = np.arange(cap)[None, :] < counts[:, None]
+    nxt = (np.arange(cap)[None, :] + 1) % np.maximum(counts, 1)[:, None]
+    shifted = polygons - origin
+    p = np.where(live[..., None], shifted, 0.0)
+    q = np.where(live[..., None], np.take_along_axis(shifted, nxt[..., None], axis=1), 0.0)
+    x0, y0, x1, y1 = p[..., 0], p[..., 1], q[..., 0], q[..., 1]
+    ex, ey = x1 - x0, y1 - y0
+    length = np.hypot(ex, ey)
+    live = live & (length > 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ex, ey = np.where(live, ex / length, 0.0), np.where(live, ey / length, 0.0)
+        l0, l1 = x0 * ex + y0 * ey, x1 * ex + y1 * ey
+        ds = x0 * ey - y0 * ex
+        d, d2 = np.abs(ds), ds * ds
+        r0, r1 = np.hypot(x0, y0), np.hypot(x1, y1)
+        big = live & (d > 0.0)
+        asinh = [np.arcsinh(np.where(big, l / d, 0.0)) for l in (l0, l1)]
+        delta = np.where(big, (r1 * l1 + d2 * asinh[1]) - (r0 * l0 + d2 * asinh[0]), 0.0)
+        cubes = np.where(big, r1**3 - r0**3, 0.0)
+    fx, fy = x0 - l0 * ex, y0 - l0 * ey
+    return np.stack([(ds * delta).sum(axis=1) / 6.0, (ds * (delta * fx / 8.0 + cubes * ex / 12.0)).sum(axis=1),
+                     (ds * (delta * fy / 8.0 + cubes * ey / 12.0)).sum(axis=1)], axis=1)
+
+
+@pytest.mark.parametrize("cap", [3, 7, 8, 9, 20, 140])
+def test_radial_moments_equal_numpys_to_the_bit(cap):
+    rng = np.random.default_rng(100 + cap)
+    counts = rng.integers(0, cap + 1, 300)
+    angles = np.sort(rng.uniform(0, 2 * np.pi, (300, cap)), axis=1)
+    polygons = 0.01 * np.stack([np.cos(angles), np.sin(angles)], axis=-1) + rng.normal(size=(300, 1, 2)) * 0.003
+    polygons[:, 1] = np.where(rng.random((300, 1)) < 0.1, polygons[:, 0], polygons[:, 1])  # repeated corners
+    polygons[np.arange(cap)[None, :] >= counts[:, None]] = -3.0
+    for origin in (np.zeros(2), polygons[0, 0].copy(), np.array([0.004, -0.002])):
+        got = integrate.radial_moments(polygons, counts, origin)
+        assert np.array_equal(got, polar_radial_in_numpy(polygons, counts, origin))
+
+
+@pytest.mark.parametrize("k", [0, 1, 2, 5, 33, 260, 5000])
+def test_one_product_rounds_as_a_stack_of_products(k):
+    """placement.project and patch._folds take a (k, 3, 3) stack through one (3k, 3) product:
+    BLAS rounds each element the same either way."""
+    rng = np.random.default_rng(k)
+    corners = rng.normal(size=(k, 3, 3)) * 0.05
+    frame = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    assert np.array_equal((corners.reshape(-1, 3) @ frame.T).reshape(-1, 3, 3), corners @ frame.T)
+    assert np.array_equal((corners.reshape(-1, 3) @ frame[0]).reshape(-1, 3), corners @ frame[0])
+
+
+def test_press_sums_equal_numpys_to_the_bit():
+    from softgrasp_cli.contact.patch import _load
+
+    rng = np.random.default_rng(4)
+    for k in (0, 1, 7, 8, 9, 130, 1000):
+        a, b, c = rng.normal(size=(3, k)) * np.array([[1e-3], [0.5], [0.5]])
+        m = rng.normal(size=(k, 6)) * 1e-6
+        area_, sx, sy, sxx, sxy, syy = m.T
+        expected = ((a * area_ + b * sx + c * sy).sum(), np.sum(a * sx + b * sxx + c * sxy),
+                    np.sum(a * sy + b * sxy + c * syy),
+                    (a * a * area_ + 2 * a * b * sx + 2 * a * c * sy + b * b * sxx + 2 * b * c * sxy
+                     + c * c * syy).sum(), area_.sum())
+        assert _load(a, b, c, m, True) == expected
+        assert _load(a, b, c, m, False)[0] == expected[0]
 
 def test_region_labels_equal_scipys_components():
     mesh = trimesh.creation.icosphere(subdivisions=4)

@@ -100,7 +100,8 @@ def faces_in_box(tree: FaceTree, center, rotation, half_extents) -> np.ndarray:
 @kernel
 def _query(lo, hi, triangles, ids, leaves, center, rotation, half):
     m = len(ids)
-    # the box's own bounds in the object frame cull nodes first; its axes then
+    # the box's own bounds in the object frame cull nodes on the way down (cheap); its axes
+    # then cull the leaves reached, before their faces' exact tests
     ext = np.empty(3)
     for i in range(3):
         ext[i] = (abs(rotation[i, 0]) * half[0] + abs(rotation[i, 1]) * half[1]
@@ -116,12 +117,14 @@ def _query(lo, hi, triangles, ids, leaves, center, rotation, half):
     while top > 0:
         top -= 1
         node = stack[top]
-        if not _node_meets(lo[node], hi[node], center, rotation, half, ext):
+        if not _bounds_meet(lo, hi, node, center, ext):
             continue
         if node < first_leaf:
             stack[top] = 2 * node + 1
             stack[top + 1] = 2 * node + 2
             top += 2
+            continue
+        if not _axes_meet(lo, hi, node, center, rotation, half):
             continue
         start = (node - first_leaf) * LEAF
         for row in range(start, min(start + LEAF, m)):
@@ -137,20 +140,27 @@ def _query(lo, hi, triangles, ids, leaves, center, rotation, half):
 
 
 @kernel
-def _node_meets(lo, hi, center, rotation, half, ext):
-    """Whether a node box may meet the query box: separated along no object axis, nor along
-    any box axis (conservative: the cross-product axes are left out)."""
-    if lo[0] > hi[0]:
+def _bounds_meet(lo, hi, node, center, ext):
+    """Whether a node box meets the query box's bounds in the object frame (an empty node
+    never does)."""
+    if lo[node, 0] > hi[node, 0]:
         return False
     for i in range(3):
-        if lo[i] > center[i] + ext[i] + TOUCH or hi[i] < center[i] - ext[i] - TOUCH:
+        if lo[node, i] > center[i] + ext[i] + TOUCH or hi[node, i] < center[i] - ext[i] - TOUCH:
             return False
+    return True
+
+
+@kernel
+def _axes_meet(lo, hi, node, center, rotation, half):
+    """Whether a node box is separated from the query box along none of the query box's
+    axes (conservative: the cross-product axes are left out)."""
     for a in range(3):
         mid = 0.0
         reach = 0.0
         for i in range(3):
-            mid += (0.5 * (lo[i] + hi[i]) - center[i]) * rotation[i, a]
-            reach += 0.5 * (hi[i] - lo[i]) * abs(rotation[i, a])
+            mid += (0.5 * (lo[node, i] + hi[node, i]) - center[i]) * rotation[i, a]
+            reach += 0.5 * (hi[node, i] - lo[node, i]) * abs(rotation[i, a])
         if abs(mid) > half[a] + reach + TOUCH:
             return False
     return True

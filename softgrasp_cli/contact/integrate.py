@@ -9,17 +9,18 @@ origin) by summing signed triangles ``(origin, P_k, P_k+1)`` integrated in polar
 coordinates. With the pressure linear on each piece, this gives area, normal force,
 centre of pressure and ``e_n`` without quadrature error.
 
-The moments run compiled (``softgrasp_cli.compiled``) and add as numpy adds (``numpy_sum``),
-so they are numpy's to the bit; the radial moments stay numpy, whose ``arcsinh`` and powers
-are its own vectorised code and differ from libm's in the last bit.
+Both run compiled (``softgrasp_cli.compiled``) and add as numpy adds (``numpy_sum``), so
+they are numpy's to the bit; the radial moments call numpy's ``arcsinh`` and power between
+two compiled passes (numpy's vectorised loops differ from libm's in the last bit).
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..compiled import kernel
-from .polygon import edges
 
 
 def moments(polygons, counts) -> np.ndarray:
@@ -144,27 +145,72 @@ def radial_moments(polygons, counts, origin) -> np.ndarray:
     -------
     radial : (N, 3) float
     """
-    x0, y0, x1, y1, live = edges(polygons - np.asarray(origin, dtype=np.float64), counts)
-    ex, ey = x1 - x0, y1 - y0
-    length = np.hypot(ex, ey)
-    live = live & (length > 0.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ex, ey = np.where(live, ex / length, 0.0), np.where(live, ey / length, 0.0)
-        l0, l1 = x0 * ex + y0 * ey, x1 * ex + y1 * ey  # coordinates along the edge
-        ds = x0 * ey - y0 * ex  # signed distance of the edge's line; > 0 for a CCW triangle
-        d2 = ds * ds
-        r0, r1 = np.hypot(x0, y0), np.hypot(x1, y1)
-        d = np.abs(ds)
-        big = live & (d > 0.0)
+    origin = np.asarray(origin, dtype=np.float64)
+    polygons = np.asarray(polygons, dtype=np.float64)
+    counts = np.asarray(counts, dtype=np.int64)
+    ox, oy = float(origin[0]), float(origin[1])
+    # numpy's arcsinh and power (its own vectorised loops, not libm's) on every edge at once,
+    # between two compiled passes, keep the moments numpy's to the bit
+    args = _radial_arguments(polygons, counts, ox, oy)
+    return _radial_moments(polygons, counts, ox, oy, np.arcsinh(args[:2]), args[2:] ** 3)
 
-        def primitive(l, r):
+
+@kernel
+def _radial_edge(polygons, r, i, n, ox, oy):
+    """One edge about the origin: its ends, unit direction, signed distance of its line
+    and whether it spans a triangle of non-zero area (a zero-length edge does not)."""
+    j = i + 1 if i + 1 < n else 0
+    x0, y0 = polygons[r, i, 0] - ox, polygons[r, i, 1] - oy
+    x1, y1 = polygons[r, j, 0] - ox, polygons[r, j, 1] - oy
+    length = math.hypot(x1 - x0, y1 - y0)
+    if not length > 0.0:
+        return x0, y0, x1, y1, 0.0, 0.0, 0.0, False
+    ex, ey = (x1 - x0) / length, (y1 - y0) / length
+    ds = x0 * ey - y0 * ex  # > 0 for a CCW triangle
+    return x0, y0, x1, y1, ex, ey, ds, abs(ds) > 0.0
+
+
+@kernel
+def _radial_arguments(polygons, counts, ox, oy):
+    """``[l0 / d, l1 / d, r0, r1]`` of every edge (zeros where it spans nothing)."""
+    rows, cap, _ = polygons.shape
+    out = np.zeros((4, rows, cap))
+    for r in range(rows):
+        for i in range(counts[r]):
+            x0, y0, x1, y1, ex, ey, ds, big = _radial_edge(polygons, r, i, counts[r], ox, oy)
+            if big:
+                d = abs(ds)
+                out[0, r, i] = (x0 * ex + y0 * ey) / d
+                out[1, r, i] = (x1 * ex + y1 * ey) / d
+                out[2, r, i] = math.hypot(x0, y0)
+                out[3, r, i] = math.hypot(x1, y1)
+    return out
+
+
+@kernel
+def _radial_moments(polygons, counts, ox, oy, asinh, cubes):
+    rows, cap, _ = polygons.shape
+    out = np.zeros((rows, 3))
+    terms = np.zeros((3, cap))
+    for r in range(rows):
+        for q in range(3):
+            for i in range(cap):
+                terms[q, i] = 0.0
+        for i in range(counts[r]):
+            x0, y0, x1, y1, ex, ey, ds, big = _radial_edge(polygons, r, i, counts[r], ox, oy)
+            if not big:
+                continue
+            l0, l1 = x0 * ex + y0 * ey, x1 * ex + y1 * ey  # coordinates along the edge
+            r0, r1 = math.hypot(x0, y0), math.hypot(x1, y1)
             # r l + d^2 asinh(l / d): the integral of sec^3 in disguise
-            return r * l + np.where(big, d2 * np.arcsinh(np.where(big, l / d, 0.0)), 0.0)
-
-        delta = np.where(big, primitive(l1, r1) - primitive(l0, r0), 0.0)
-        foot_x, foot_y = x0 - l0 * ex, y0 - l0 * ey  # foot of the perpendicular, length d
-        cubes = np.where(big, r1**3 - r0**3, 0.0)
-    i_r = (ds * delta).sum(axis=1) / 6.0
-    i_rx = (ds * (delta * foot_x / 8.0 + cubes * ex / 12.0)).sum(axis=1)
-    i_ry = (ds * (delta * foot_y / 8.0 + cubes * ey / 12.0)).sum(axis=1)
-    return np.stack([i_r, i_rx, i_ry], axis=1)
+            d2 = ds * ds
+            delta = (r1 * l1 + d2 * asinh[1, r, i]) - (r0 * l0 + d2 * asinh[0, r, i])
+            foot_x, foot_y = x0 - l0 * ex, y0 - l0 * ey  # foot of the perpendicular, length d
+            cube = cubes[1, r, i] - cubes[0, r, i]
+            terms[0, i] = ds * delta
+            terms[1, i] = ds * (delta * foot_x / 8.0 + cube * ex / 12.0)
+            terms[2, i] = ds * (delta * foot_y / 8.0 + cube * ey / 12.0)
+        out[r, 0] = numpy_sum(terms[0], 0, cap) / 6.0
+        out[r, 1] = numpy_sum(terms[1], 0, cap)
+        out[r, 2] = numpy_sum(terms[2], 0, cap)
+    return out

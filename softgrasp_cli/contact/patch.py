@@ -18,7 +18,9 @@ from scipy.optimize import brentq
 
 from .. import checks, tolerances
 from . import adjacency, integrate, occlusion, pads, placement, polygon
+from ..compiled import kernel
 from ..frames import pad_frame
+from .integrate import numpy_sum
 from .mesh import PreparedMesh
 from .placement import Projected
 
@@ -260,19 +262,17 @@ def _visible(mesh, pressed: Projected, pieces, counts, parent, z_limit, frame, o
 
     Returns the kept pieces, and the pressed faces (sorted) with their region labels.
     """
-    plane = pressed.plane[parent]
-    depth = plane[:, 0:1] + plane[:, 1:2] * pieces[..., 0] + plane[:, 2:3] * pieces[..., 1]
-    live = np.arange(pieces.shape[1])[None, :] < counts[:, None]
-    rows = np.min(np.where(live, depth, np.inf), axis=1) < z_limit
+    lowest = placement.lowest_depths(pressed.plane, parent, pieces, counts)
+    rows = lowest < z_limit
     pieces, counts, parent = pieces[rows], counts[rows], parent[rows]
-    faces = np.unique(pressed.faces[parent])
+    faces = _faces_of(pressed, parent)
     if len(faces) == 0:
         return pieces, counts, parent, (faces, np.zeros(0, dtype=np.int64))
     labels = adjacency.regions(*mesh.adjacency, faces)
     several = labels.max() > 0
     if several or _folds(mesh, faces, frame, origin, z_limit):
         # faces that face away hide what lies behind them too (folds of defective scans)
-        touch = float(np.min(np.where(live[rows], depth[rows], np.inf)))
+        touch = float(lowest[rows].min())
         back = placement.faces_in_slab(mesh, origin, frame, pad, touch, z_limit, away=True)
         hiding, n_hiding, hiding_parent = pads.clip(back.triangles, pad)
         pieces, counts, parent = occlusion.visible(
@@ -288,8 +288,9 @@ def _folds(mesh, faces, frame, origin, z_limit) -> bool:
     away = neighbours[mesh.face_normals[neighbours] @ frame[0] >= -tolerances.FACING]
     if len(away) == 0:
         return False
-    z = (mesh.vertices[mesh.faces[away]] - origin) @ frame[0]
-    return bool(np.any(z.min(axis=1) < z_limit))
+    # one (3k, 3) product, not a stack of k (see placement.project)
+    z = (mesh.vertices[mesh.faces[away]] - origin).reshape(-1, 3) @ frame[0]
+    return bool(np.any(z < z_limit))
 
 
 def _integrals(pressed: Projected, pieces, counts, parent, touch, depth, full=False):
@@ -299,26 +300,51 @@ def _integrals(pressed: Projected, pieces, counts, parent, touch, depth, full=Fa
     a, b, c = touch + depth - plane[:, 0], -plane[:, 1], -plane[:, 2]
     cut, n_cut = polygon.clip(pieces, counts, np.stack([-b, -c, a], axis=1))
     m = integrate.moments(cut, n_cut)
-    area_, sx, sy, sxx, sxy, syy = m.T
-    volume = a * area_ + b * sx + c * sy
-    total = float(volume.sum())
+    total, mx, my, u2, area = _load(a, b, c, m, full)
     if not full:
         return None, total
     alive = n_cut > 0
     if not total > 0.0:
         return 0.0, 0.0, np.full(3, np.nan), 0.0, np.zeros(0, dtype=np.int64), None
-    mx = float(np.sum(a * sx + b * sxx + c * sxy))
-    my = float(np.sum(a * sy + b * sxy + c * syy))
-    u2 = a * a * area_ + 2 * a * b * sx + 2 * a * c * sy + b * b * sxx + 2 * b * c * sxy + c * c * syy
-    mz = (touch + depth) * total - float(u2.sum())
+    mz = (touch + depth) * total - u2
     cop = np.array([mx, my, mz]) / total
     radial = integrate.radial_moments(cut, n_cut, cop[:2])
     shifted = a + b * cop[0] + c * cop[1]
     torsion = float(np.sum(shifted * radial[:, 0] + b * radial[:, 1] + c * radial[:, 2]))
-    faces = np.unique(pressed.faces[parent[alive]])
+    faces = _faces_of(pressed, parent[alive])
     kept = ContactPieces(cut[alive], n_cut[alive], pressed.faces[parent[alive]],
                          np.stack([a, b, c], axis=1)[alive])
-    return float(area_.sum()), total, cop, torsion / total, faces, kept
+    return area, total, cop, torsion / total, faces, kept
+
+
+@kernel
+def _load(a, b, c, m, full):
+    """Sums over the pieces of ``u dA``, ``u x dA``, ``u y dA``, ``u^2 dA`` and ``dA``, with
+    ``u = a + b x + c y`` and ``m`` their area moments (numpy's sums: ``numpy_sum``); only
+    the first without ``full``."""
+    k = len(a)
+    terms = np.empty((5, k))
+    for i in range(k):
+        area_, sx, sy, sxx, sxy, syy = m[i, 0], m[i, 1], m[i, 2], m[i, 3], m[i, 4], m[i, 5]
+        terms[0, i] = a[i] * area_ + b[i] * sx + c[i] * sy
+        terms[1, i] = a[i] * sx + b[i] * sxx + c[i] * sxy
+        terms[2, i] = a[i] * sy + b[i] * sxy + c[i] * syy
+        terms[3, i] = (a[i] * a[i] * area_ + 2 * a[i] * b[i] * sx + 2 * a[i] * c[i] * sy + b[i] * b[i] * sxx
+                       + 2 * b[i] * c[i] * sxy + c[i] * c[i] * syy)
+        terms[4, i] = area_
+    total = numpy_sum(terms[0], 0, k)
+    if not full:
+        return total, 0.0, 0.0, 0.0, 0.0
+    return (total, numpy_sum(terms[1], 0, k), numpy_sum(terms[2], 0, k), numpy_sum(terms[3], 0, k),
+            numpy_sum(terms[4], 0, k))
+
+
+def _faces_of(pressed: Projected, parent) -> np.ndarray:
+    """``np.unique(pressed.faces[parent])``: the faces of ``pressed`` are sorted and distinct,
+    so marking the rows used keeps them sorted."""
+    used = np.zeros(len(pressed.faces), dtype=np.bool_)
+    used[parent] = True
+    return pressed.faces[used]
 
 
 def _no_contact(origin, frame, pad) -> Patch:

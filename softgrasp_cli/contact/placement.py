@@ -114,18 +114,58 @@ def first_touch(swept: Projected, pad: pads.PadShape, z_near: float) -> float | 
     z = np.maximum(swept.z, z_near) if np.isfinite(z_near) else swept.z
     inside = np.zeros(swept.z.shape, dtype=bool)
     for planes in pad.halfplanes:
-        dist = swept.triangles[..., 0, None] * planes[:, 0] + swept.triangles[..., 1, None] * planes[:, 1] - planes[:, 2]
-        inside |= (dist <= 0.0).all(axis=-1)
-    bound = np.min(np.where(inside, z, np.inf))
-    rows = np.flatnonzero(z.min(axis=1) <= bound)
+        _mark_inside(swept.triangles, planes, inside)
+    rows = _may_hold_minimum(z, inside)
     pieces, counts, parent = pads.clip(swept.triangles[rows], pad)
     if len(parent) == 0:
         return None
-    plane = swept.plane[rows][parent]
-    depth = plane[:, 0:1] + plane[:, 1:2] * pieces[..., 0] + plane[:, 2:3] * pieces[..., 1]
-    live = np.arange(pieces.shape[1])[None, :] < counts[:, None]
-    touch = float(np.min(np.where(live, depth, np.inf)))
+    touch = float(lowest_depths(swept.plane, rows[parent], pieces, counts).min())
     return max(touch, z_near)
+
+
+@kernel
+def _mark_inside(triangles, planes, inside):
+    """Set ``inside`` at the corners within one convex pad piece (closed)."""
+    for f in range(len(triangles)):
+        for v in range(3):
+            within = True
+            for e in range(len(planes)):
+                if triangles[f, v, 0] * planes[e, 0] + triangles[f, v, 1] * planes[e, 1] - planes[e, 2] > 0.0:
+                    within = False
+                    break
+            if within:
+                inside[f, v] = True
+
+
+@kernel
+def _may_hold_minimum(z, inside):
+    """Rows whose lowest corner is no deeper than the shallowest corner inside the pad."""
+    bound = np.inf
+    for f in range(len(z)):
+        for v in range(3):
+            if inside[f, v] and z[f, v] < bound:
+                bound = z[f, v]
+    rows = np.empty(len(z), dtype=np.int64)
+    found = 0
+    for f in range(len(z)):
+        if min(z[f, 0], z[f, 1], z[f, 2]) <= bound:
+            rows[found] = f
+            found += 1
+    return rows[:found]
+
+
+@kernel
+def lowest_depths(plane, rows, pieces, counts):
+    """Shallowest depth ``z`` over each piece's corners, each on the plane ``plane[rows[i]]``
+    (``inf`` for an empty piece)."""
+    out = np.full(len(rows), np.inf)
+    for i in range(len(rows)):
+        alpha, beta, gamma = plane[rows[i], 0], plane[rows[i], 1], plane[rows[i], 2]
+        for c in range(counts[i]):
+            depth = alpha + beta * pieces[i, c, 0] + gamma * pieces[i, c, 1]
+            if depth < out[i]:
+                out[i] = depth
+    return out
 
 
 def faces_in_slab(mesh: PreparedMesh, origin, frame, pad: pads.PadShape, z0: float, z1: float,
@@ -151,8 +191,10 @@ def project(mesh: PreparedMesh, faces, origin, frame, away: bool = False) -> Pro
     faces = np.asarray(faces, dtype=np.int64)
     facing = mesh.face_normals[faces] @ frame[0]
     faces = faces[facing > tolerances.FACING] if away else faces[facing < -tolerances.FACING]
-    # numpy's matrix product (BLAS's rounding, which a kernel's loop would not repeat)
-    local = (mesh.vertices[mesh.faces[faces]] - origin) @ frame.T  # (k, 3, [z, x, y])
+    # numpy's matrix product (BLAS's rounding, which a kernel's loop would not repeat), as one
+    # (3k, 3) product: a stack of k products is k BLAS calls, each element rounded the same
+    corners = mesh.vertices[mesh.faces[faces]] - origin
+    local = (corners.reshape(-1, 3) @ frame.T).reshape(-1, 3, 3)  # (k, 3, [z, x, y])
     return Projected(*_planes(faces, local))
 
 
@@ -191,11 +233,22 @@ def _planes(faces, local):
 
 def _box(origin, frame, pad, z0, z1):
     """Centre, rotation and half extents of the box over the pad's bounds from z0 to z1."""
-    lo, hi = pad.bounds
-    mid = (lo + hi) / 2.0
-    centre = origin + frame[1] * mid[0] + frame[2] * mid[1] + frame[0] * (z0 + z1) / 2.0
-    half = np.array([(hi[0] - lo[0]) / 2.0, (hi[1] - lo[1]) / 2.0, (z1 - z0) / 2.0]) + QUERY_SLACK
+    centre, half = _box_parts(origin, frame, pad.bounds, float(z0), float(z1), QUERY_SLACK)
     return centre, frame[[1, 2, 0]].T, half
+
+
+@kernel
+def _box_parts(origin, frame, bounds, z0, z1, slack):
+    """``_box``'s centre and half extents, in numpy's order of operations."""
+    centre = np.empty(3)
+    mid0, mid1 = (bounds[0, 0] + bounds[1, 0]) / 2.0, (bounds[0, 1] + bounds[1, 1]) / 2.0
+    for i in range(3):
+        centre[i] = origin[i] + frame[1, i] * mid0 + frame[2, i] * mid1 + frame[0, i] * (z0 + z1) / 2.0
+    half = np.empty(3)
+    half[0] = (bounds[1, 0] - bounds[0, 0]) / 2.0 + slack
+    half[1] = (bounds[1, 1] - bounds[0, 1]) / 2.0 + slack
+    half[2] = (z1 - z0) / 2.0 + slack
+    return centre, half
 
 
 #: A pad closing along a path touches when its sheet is this close to the surface (m).
