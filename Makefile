@@ -27,6 +27,8 @@ bench: $(STAMP)
 	$(BIN)/python -m benchmarks.bench_streaming
 	$(BIN)/python -m benchmarks.bench_cluster
 	$(BIN)/python -m benchmarks.bench_hard
+	$(BIN)/python -m benchmarks.bench_multi
+	$(BIN)/python -m benchmarks.bench_settle
 
 # the paper's tables and figures, recomputed: docs/figures/ (docs/figures/README.md)
 figures: $(STAMP)

@@ -17,6 +17,7 @@ from softgrasp_cli import pipeline
 from softgrasp_cli.contact import pads
 from softgrasp_cli.contact.mesh import prepare_mesh
 from softgrasp_cli.contact.patch import press_pad
+from softgrasp_cli.contact import settle as settle_module
 from softgrasp_cli.contact.settle import Press, settle
 from softgrasp_cli.input import job_from_mapping
 from softgrasp_cli.output.records import Status
@@ -282,3 +283,69 @@ def test_workers_see_the_same_settled_records(tmp_path):
     one = list(pipeline.score_jobs([job], workers=1))
     two = list(pipeline.score_jobs([job], workers=2))
     assert one == two and all(r.settle_angle > 0.0 for r in one)
+
+
+# --------------------------------------------------------------------------------------
+# The contact energy that globalises depth mode's search
+
+
+def rim_pads():
+    """The cup-rim pinch of test_pinch_across_a_cup_rim, pressed as placed."""
+    tm = shapes.cup(handle=False, edge=0.004)
+    mesh = prepare_mesh(tm)
+    pad, up = pads.rectangle(0.01, 0.02), np.array([0.0, 1.0, 0.0])
+    outer = press_pad(mesh, [0.06, 0, 0.080], [-1, 0, 0], pad, 0.001, pad_axis=up, start=0.0, travel=0.03)
+    inner = press_pad(mesh, [0.02, 0, 0.074], [1, 0, 0], pad, 0.001, pad_axis=up, start=0.0, travel=0.03)
+    return mesh, np.asarray(tm.center_mass), [outer, inner], [Press(pad, 0.0, 0.03)] * 2
+
+
+def test_energy_matches_quadrature():
+    # each piece fanned into triangles, u^2 integrated by the edge-midpoint rule (exact for
+    # quadratics on a triangle): area/3 times the sum of u^2 at the three midpoints
+    _, _, patches, _ = rim_pads()
+    for patch in patches:
+        p, total = patch.pieces, 0.0
+        for poly, count, (a, b, c) in zip(p.polygons, p.counts, p.u[:, :3]):
+            v = poly[:count]
+            for j in range(1, count - 1):
+                tri = np.array([v[0], v[j], v[j + 1]])
+                (x1, y1), (x2, y2) = tri[1] - tri[0], tri[2] - tri[0]
+                area = 0.5 * abs(x1 * y2 - x2 * y1)
+                mids = (tri + np.roll(tri, -1, axis=0)) / 2.0
+                total += area / 3.0 * np.sum((a + b * mids[:, 0] + c * mids[:, 1]) ** 2)
+        assert settle_module.energy([patch]) == pytest.approx(0.5 * total, rel=1e-12)
+
+
+def test_energy_gradient_matches_differences():
+    # dE / d twist against central differences of E, at the pose as placed and turned 0.3
+    # degrees (the pads then meet the wall obliquely and the tangential part shows)
+    mesh, center, patches, presses = rim_pads()
+    world = settle_module._World(mesh, tuple(patches), tuple(presses), center, 0.001, "depth", None, None)
+    state = settle_module._State(np.eye(3), np.zeros(3), world.patches)
+    for pose in (state, world.moved(state, np.array([1e-5, 0, 0, 0, 0.005, 0]))[0]):
+        grad = settle_module.energy_gradient(world, pose)
+        for i, h in enumerate([1e-7] * 3 + [1e-5] * 3):
+            d = np.zeros(6)
+            d[i] = h
+            fd = (settle_module.energy(world.moved(pose, d)[0].patches)
+                  - settle_module.energy(world.moved(pose, -d)[0].patches)) / (2 * h)
+            assert fd == pytest.approx(grad[i], rel=1e-4, abs=1e-6 * np.max(np.abs(grad)))
+
+
+def test_settled_rim_rests_in_a_valley_of_the_energy():
+    # the settled pose is stable: E curves up along every motion the pressures resist (the
+    # closing translation, the turns about the pad plane's axes), by second differences of E
+    # recomputed from fresh pressings
+    mesh, center, patches, presses = rim_pads()
+    settled = settle(mesh, patches, presses, center, h_max=0.001)
+    assert settled.failure is None
+    world = settle_module._World(mesh, tuple(patches), tuple(presses), center, 0.001, "depth", None, None)
+    rest = settle_module._State(settled.rotation, settled.translation, settled.patches)
+    e = settle_module.energy(rest.patches)
+    # turns about axes through the pads' middle (a turn about c would also slide them)
+    middle = np.mean([settled.rotation @ (p.cop - center) for p in settled.patches], axis=0)
+    turns = [np.concatenate([-np.cross(w, middle), w]) for w in 1e-4 * np.eye(3)[1:]]
+    for d in [np.array([2e-6, 0, 0, 0, 0, 0])] + turns:
+        curve = (settle_module.energy(world.moved(rest, d)[0].patches)
+                 + settle_module.energy(world.moved(rest, -d)[0].patches) - 2.0 * e)
+        assert curve > 0.0

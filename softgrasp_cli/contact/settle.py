@@ -9,10 +9,14 @@ pad's pressed plane fixed in the world, force mode each pad's force at its targe
 The unknowns are the motions along the wrenches the pads' normal pressures can exert (for two
 opposed pads: the translation along the closing axis and the rotations about the two axes of
 the pad plane) that those pressures resist; sliding in a pad plane, turning about a pad normal
-(and turning a sphere about its centre) are held by friction and stay zero. Damped Newton
-steps (Levenberg-Marquardt in a trust region on how far the pads' corners move) on a Jacobian
-in closed form from the patch moments: a small motion changes the displacement ``u`` by an
-affine function on every contact piece, and the contact region's edge moves only where
+(and turning a sphere about its centre) are held by friction and stay zero. In depth mode
+the search first goes down the Winkler layer's energy ``E = sum (1/2) integral(u^2 dA)`` (per
+unit stiffness) to its local minimum, Newton with a line search on ``E`` (``_descend``), then
+balances the normal pressures exactly; force mode, where the pads move to keep their forces
+and ``E`` is no potential of the wrench, goes straight to the balance. The balance: damped
+Newton steps (Levenberg-Marquardt in a trust region on how far the pads' corners move) on a
+Jacobian in closed form from the patch moments: a small motion changes the displacement ``u``
+by an affine function on every contact piece, and the contact region's edge moves only where
 ``u = 0``.
 """
 
@@ -56,6 +60,18 @@ STALL = 8
 #: A search that creeps while the squeeze (the sum of the pads' forces) has fallen below this
 #: fraction of the squeeze as placed is the object turning out of the grip (would_twist_out).
 LETTING_GO = 0.1
+
+#: Halvings of a Newton step on the contact energy before the search gives up, and the
+#: Armijo fraction of the predicted fall the energy must at least fall by.
+LINE_SEARCH = 30
+ARMIJO = 1e-4
+
+#: Near the rest the predicted fall of ``E`` drops below its rounding (a fraction of ``E``
+#: about the residual squared); there a step is taken when it lowers the residual.
+ROUNDING = 1e-10
+
+#: A step of the energy search may keep no less than this fraction of the squeeze.
+HOLD = 0.5
 
 #: A pad's pressed plane is where depth mode keeps it when within this fraction of h_max;
 #: beyond, it is pressed again to the plane (the forces then differ by under 1e-12).
@@ -178,15 +194,28 @@ def settle(mesh: PreparedMesh, patches, presses, center, *, h_max: float, press:
     w = world.wrench(state)[0]
     if np.max(np.abs(w)) <= tolerances.SETTLE_RESIDUAL:  # balanced as placed: nothing moves
         return world.result(state, float(np.max(np.abs(w))), 0)
-    damping, balance, reach = 0.0, None, h_max
-    history, squeeze0 = [], sum(p.volume for p in world.patches)
-    for iteration in range(ITERATIONS + 1):
+    squeeze0, start = sum(p.volume for p in world.patches), 0
+    if press == "depth":  # near the rest by the energy, then balance the normal pressures
+        state, start = _descend(world, state)
+        if isinstance(state, Settled):
+            return state
+        w = world.wrench(state)[0]
+    damping, balance, reach, history = 0.0, None, h_max, []
+    for iteration in range(start, start + ITERATIONS + 1):
         model = world.model(state, balance)
         balance = model.range  # what the pressures resist as placed, they must balance
         res = float(np.max(np.abs(model.range.T @ w)))
         if res <= tolerances.SETTLE_RESIDUAL:
+            # a grasp balanced as placed keeps its record (docs/quality.md); one that moved
+            # must rest stably
+            curvature = _curvature(world, state) if press == "depth" and iteration > 0 else np.inf
+            if curvature < -RANGE:  # a saddle of E: the slightest turn and it goes on turning
+                return world.result(state, res, iteration, (
+                    f"the balanced pose ({np.degrees(rotation_angle(state.rotation)):.3g} degrees) is "
+                    f"unstable: the contact energy falls along a motion the pressures resist "
+                    f"(curvature {curvature:.3g} of the squeeze per h_max)"), twists_out=True)
             return world.result(state, res, iteration)
-        if iteration == ITERATIONS:
+        if iteration == start + ITERATIONS:
             break
         squeeze = sum(p.volume for p in state.patches)
         for _ in range(ATTEMPTS):
@@ -229,6 +258,125 @@ def settle(mesh: PreparedMesh, patches, presses, center, *, h_max: float, press:
         reach = min(2.0 * reach, h_max)
     return world.result(state, res, ITERATIONS, f"not converged in {ITERATIONS} steps "
                                                 f"(residual {res:.3g} of the squeeze)")
+
+
+def energy(patches) -> float:
+    """The Winkler layer's stored energy over its stiffness, ``sum (1/2) integral(u^2 dA)``
+    (m^4), closed form on each piece from its second area moments (``u`` is affine there)."""
+    total = 0.0
+    for patch in patches:
+        p = patch.pieces
+        a, b, c = p.u[:, 0], p.u[:, 1], p.u[:, 2]
+        area, sx, sy, sxx, sxy, syy = integrate.moments(p.polygons, p.counts).T
+        total += 0.5 * float(np.sum(a * a * area + 2.0 * a * (b * sx + c * sy)
+                                    + b * b * sxx + 2.0 * b * c * sxy + c * c * syy))
+    return total
+
+
+def _descend(world: "_World", state: "_State") -> tuple["_State | Settled", int]:
+    """Depth mode, the search's first stage: down the layer's energy ``E`` to its local
+    minimum along the unknowns the normal pressures resist as placed.
+
+    The pads' planes stay, so ``-grad E`` is the pressure wrench on the object, its normal
+    part and, where the surface slopes under a pad, a tangential part of the order of the
+    slope (friction's, which the balance of ``settle`` leaves out); a stable rest is a local
+    minimum. Newton steps (the Hessian taken as minus the symmetric part of the normal
+    wrench's Jacobian, made positive definite) of at most ``h_max`` of pad-corner travel,
+    halved until ``E`` falls by Armijo's rule with half the squeeze held: ``E`` falls at every
+    step, so the search cannot cycle or creep back. It hands over to the balance once a whole
+    Newton step (within the travel) lowers ``E``: the rest is then near. Returns the state
+    reached (and the steps taken), or the record of a twist out: ``E`` falling on towards zero with the contact
+    letting go, the rotation bound or a pad's travel in the way.
+    """
+    twists = world.scale[:, None] * world.basis
+    whiten = np.linalg.qr(world.corner_arms @ twists, mode="r")
+    to_twist = twists @ np.linalg.inv(whiten)  # unit corner motion -> world twist
+    squeeze0 = sum(p.volume for p in state.patches)
+    e = energy(state.patches)
+    keep, floor, res = None, 0.0, np.inf
+    for iteration in range(ITERATIONS + 1):
+        squeeze = sum(p.volume for p in state.patches)
+        grad = to_twist.T @ energy_gradient(world, state)  # dE / dz, z in corner travel (m)
+        jac, grow = world.jacobian(state)
+        hess = -to_twist.T @ (0.5 * (jac + jac.T)) @ to_twist
+        if keep is None:  # the motions the normal pressures resist as placed (as _World.model)
+            w = world.wrench(state)[0]
+            unit = ((jac * world.scale[:, None] - np.outer(w, grow)) / squeeze) @ to_twist
+            left, sigma, vt = np.linalg.svd(unit, full_matrices=False)
+            resisted = sigma * world.h_max >= RANGE
+            if np.max(np.abs(left[:, resisted].T @ w), initial=0.0) <= tolerances.SETTLE_RESIDUAL:
+                return state, 0  # balanced along them as placed; the rest is friction's
+            keep, floor = vt[resisted].T, RANGE * squeeze / world.h_max
+        g = keep.T @ grad
+        res = float(np.max(np.abs(g))) / squeeze if len(g) else 0.0
+        if res <= tolerances.SETTLE_RESIDUAL or iteration == ITERATIONS:
+            return state, iteration
+        vals, vecs = np.linalg.eigh(keep.T @ hess @ keep)
+        step = -(vecs @ ((vecs.T @ g) / np.maximum(np.abs(vals), floor)))
+        twist = to_twist @ (keep @ step)
+        reach = float(np.max(np.abs(world.corner_arms @ twist)))
+        scale = min(1.0, world.h_max / reach) if reach > 0.0 else 1.0  # the pads' travel per step
+        slope, failure = float(g @ step), None
+        for _ in range(LINE_SEARCH):
+            trial, failure = world.moved(state, scale * twist)
+            if trial is not None:
+                trial_e = energy(trial.patches)
+                # a step that lets go of the object is no way to rest it: shorter steps
+                # follow the valley of E it lies in
+                if (trial_e <= e + ARMIJO * scale * slope
+                        and sum(p.volume for p in trial.patches) > HOLD * squeeze):
+                    break
+                if -scale * slope <= ROUNDING * e:
+                    return state, iteration  # the fall is below E's rounding: at its minimum
+            scale /= 2.0
+        else:
+            if failure is not None:
+                return world.result(state, res, iteration, failure, twists_out=True), iteration
+            return state, iteration
+        state, e = trial, trial_e
+        if scale == 1.0:  # a whole Newton step taken: the rest is near, the balance's to finish
+            return state, iteration + 1
+        held = sum(p.volume for p in state.patches) / squeeze0
+        if held < LETTING_GO:  # E falls towards zero as the contact vanishes: no rest nearby
+            return world.result(state, res, iteration + 1, (
+                f"no stable rest: the contact energy falls on as the object turns out of the pads' grip "
+                f"({np.degrees(rotation_angle(state.rotation)):.3g} degrees after {iteration + 1} steps, the "
+                f"squeeze down to {100 * held:.2g} %)"), twists_out=True), iteration + 1
+    return state, ITERATIONS
+
+
+def _curvature(world: "_World", state: "_State") -> float:
+    """Least curvature of ``E`` (minus the symmetric part of the normal wrench's Jacobian)
+    over the motions the pressures resist, in squeeze per ``h_max`` of corner travel."""
+    twists = world.scale[:, None] * world.basis
+    to_twist = twists @ np.linalg.inv(np.linalg.qr(world.corner_arms @ twists, mode="r"))
+    w, squeeze = world.wrench(state)
+    jac, grow = world.jacobian(state)
+    unit = ((jac * world.scale[:, None] - np.outer(w, grow)) / squeeze) @ to_twist
+    _, sigma, vt = np.linalg.svd(unit, full_matrices=False)
+    keep = vt[sigma * world.h_max >= RANGE].T
+    if keep.shape[1] == 0:
+        return np.inf
+    hess = -keep.T @ to_twist.T @ (0.5 * (jac + jac.T)) @ to_twist @ keep
+    return float(np.linalg.eigvalsh(hess)[0]) * world.h_max / squeeze
+
+
+def energy_gradient(world: "_World", state: "_State") -> np.ndarray:
+    """(6,) ``dE / d twist`` (world twist ``(dt, d omega)`` about the moved centre of mass),
+    ``-sum integral(u m dA)`` with ``m`` the pieces' normals scaled to ``m . n = 1``: the
+    normal pressures' wrench and, where the surface slopes under a pad, the tangential part
+    the pad's friction holds."""
+    c = world.center + state.translation
+    out = np.zeros(6)
+    for k, patch in enumerate(state.patches):
+        n, t1, t2 = world.frames[k]
+        (g0, gx, gy), *_ = _first_order(patch, n, t1, t2, world.origins[k], _plane(patch), c)
+        p = patch.pieces
+        a, b, cc = p.u[:, 0], p.u[:, 1], p.u[:, 2]
+        area, sx, sy, sxx, sxy, syy = integrate.moments(p.polygons, p.counts).T
+        out -= ((a * area + b * sx + cc * sy) @ g0 + (a * sx + b * sxx + cc * sxy) @ gx
+                + (a * sy + b * sxy + cc * syy) @ gy)
+    return out
 
 
 @dataclass(frozen=True, slots=True)
