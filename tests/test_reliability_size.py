@@ -158,7 +158,11 @@ def test_a_yaml_file_at_the_bound_parses_in_under_1_gb_and_json_in_less(folder):
     count, yaml_peak = peak_memory(folder / "big.yaml")
     assert count == len(cands) > 30_000
     assert yaml_peak < 2**30, yaml_peak / ONE_MIB
-    # the same candidates as JSON: what the refusal's message promises
+    # the same candidates as JSON: what the refusal's message promises, for the reading
+    # itself (above what the interpreter and the imports hold with a one-candidate file)
+    small, _ = block_file(4096)
+    (folder / "small.yaml").write_text(small)
+    _, base = peak_memory(folder / "small.yaml")
     count_json, json_peak = peak_memory(folder / "big.json")
     assert count_json == count
-    assert json_peak < yaml_peak / 2, (json_peak / ONE_MIB, yaml_peak / ONE_MIB)
+    assert json_peak - base < (yaml_peak - base) / 2, [p / ONE_MIB for p in (json_peak, yaml_peak, base)]

@@ -31,7 +31,8 @@ __all__ = ["read_document", "safe_load", "MAX_BYTES", "MAX_ALIAS_NODES", "MAX_AL
 #: Largest candidate (or gripper) file read, bytes. Parsed YAML takes about 50 times its
 #: size in memory (the node tree of every scalar), JSON about 12 times. Measured with
 #: ``load_job`` on block-style YAML (two contacts a candidate, 3,560 a MiB) and indented
-#: JSON, peak resident memory including the ~100 MiB of imports, 2 cores:
+#: JSON, peak resident memory including ~100 MiB of imports (numba, imported with the
+#: contact stages, adds about 115 MiB to each figure), 2 cores:
 #:
 #: ===========  ==================  ==================
 #: file         YAML: time, memory  JSON: time, memory
