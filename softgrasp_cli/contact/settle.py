@@ -200,11 +200,18 @@ def settle(mesh: PreparedMesh, patches, presses, center, *, h_max: float, press:
         if isinstance(state, Settled):
             return state
         w = world.wrench(state)[0]
-    damping, balance, reach, history = 0.0, None, h_max, []
+    damping, balance, reach, history, stuck = 0.0, None, h_max, [], None
     for iteration in range(start, start + ITERATIONS + 1):
         model = world.model(state, balance)
         balance = model.range  # what the pressures resist as placed, they must balance
         res = float(np.max(np.abs(model.range.T @ w)))
+        if res > tolerances.SETTLE_RESIDUAL and stuck:
+            # the wrench left may lie along a motion the pressures resisted where the balance
+            # began but no longer resist here (its stiffness fell below RANGE): friction's, as
+            # for the motions never resisted
+            res = float(np.max(np.abs(world.model(state).range.T @ w)))
+            if res > tolerances.SETTLE_RESIDUAL:
+                return world.result(state, *stuck)
         if res <= tolerances.SETTLE_RESIDUAL:
             # a grasp balanced as placed keeps its record (docs/quality.md); one that moved
             # must rest stably
@@ -232,9 +239,10 @@ def settle(mesh: PreparedMesh, patches, presses, center, *, h_max: float, press:
         else:
             if failure is not None:
                 return world.result(state, res, iteration, failure, twists_out=True)
-            return world.result(state, res, iteration, (
+            stuck = (res, iteration, (
                 f"no step lowers the residual {res:.3g} of the squeeze after {iteration} steps (turned "
                 f"{np.degrees(rotation_angle(state.rotation)):.3g} degrees)"))
+            continue
         state, w = trial, trial_w
         history.append(float(np.linalg.norm(balance.T @ w)))
         if len(history) > STALL and history[-1] > 0.5 * history[-1 - STALL]:
@@ -250,10 +258,11 @@ def settle(mesh: PreparedMesh, patches, presses, center, *, h_max: float, press:
                     f"the object turns out of the pads' grip: {np.degrees(rotation_angle(state.rotation)):.3g} "
                     f"degrees after {iteration + 1} steps with the squeeze down to {100 * held:.2g} % and the "
                     f"pressures still unbalanced by {res:.3g} of it"), twists_out=True)
-            return world.result(state, res, iteration + 1, (
+            stuck = (res, iteration + 1, (
                 f"the search creeps (no balanced pose nearby?): turned "
                 f"{np.degrees(rotation_angle(state.rotation)):.3g} degrees after {iteration + 1} steps with the "
                 f"residual still {res:.3g} of the squeeze"))
+            continue
         damping = damping / DAMPING_UP if damping > DAMPING_START else 0.0
         reach = min(2.0 * reach, h_max)
     return world.result(state, res, ITERATIONS, f"not converged in {ITERATIONS} steps "
