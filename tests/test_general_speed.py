@@ -111,14 +111,14 @@ def test_smoothed_dual_derivatives_by_finite_differences(fingers, point_contact,
     for _ in range(5):
         w = np.concatenate([rng.normal(size=3), 0.3 * rng.normal(size=3)])
         grad, hess = np.empty(6), np.empty((6, 6))
-        val = dual._smooth_row(gr.G, gr.mu, gr.f_max, gr.l1, w, eps, grad, hess)
+        val = dual._smooth_row(gr.G, gr.GtG, gr.mu, gr.f_max, gr.l1, w, eps, grad, hess)
         g_fd, h_fd = np.empty(6), np.empty((6, 6))
         for j in range(6):
             dw = np.zeros(6)
             dw[j] = h
             gp, gm, hp, hm = np.empty(6), np.empty(6), np.empty((6, 6)), np.empty((6, 6))
-            vp = dual._smooth_row(gr.G, gr.mu, gr.f_max, gr.l1, w + dw, eps, gp, hp)
-            vm = dual._smooth_row(gr.G, gr.mu, gr.f_max, gr.l1, w - dw, eps, gm, hm)
+            vp = dual._smooth_row(gr.G, gr.GtG, gr.mu, gr.f_max, gr.l1, w + dw, eps, gp, hp)
+            vm = dual._smooth_row(gr.G, gr.GtG, gr.mu, gr.f_max, gr.l1, w - dw, eps, gm, hm)
             g_fd[j] = (vp - vm) / (2 * h)
             h_fd[:, j] = (gp - gm) / (2 * h)
         scale = np.abs(grad).max() + 1.0
@@ -312,3 +312,21 @@ def test_refining_fewer_facets_a_round_gives_the_same_q(monkeypatch):
     for r in (now, few):
         assert r.q * (1 - 1e-6) <= r.q_lower <= r.q_upper == r.q
         assert r.reason_code is None
+
+
+def test_solve_with_held_rows_against_dense_solve():
+    # the held (identity) rows are eliminated before the elimination: the same solution as
+    # a dense solve, whatever rows hold and whatever their columns elsewhere
+    rng = np.random.default_rng(21)
+    K, n = 40, 24
+    J = rng.normal(size=(K, n, n))
+    for k in range(K):
+        held = rng.random(n) < rng.uniform(0.0, 0.8)
+        J[k, held] = 0.0
+        J[k, held, held] = 1.0
+    B = rng.normal(size=(K, n, 3))
+    X, ok = kkt.solve_held_rows(J, B)
+    assert ok.all()
+    np.testing.assert_allclose(X, np.linalg.solve(J, B), rtol=1e-9, atol=1e-9)
+    J[0, 3] = 0.0  # a zero row: singular, said so
+    assert not kkt.solve_held_rows(J[:1], B[:1])[1][0]

@@ -21,7 +21,7 @@ from ...frames import tangent_basis
 from ..hull import GrowingHull
 from .dual import MOMENT_TOL, newton, smoothed_forces, solve_lu, tangent_row
 from .grasp import AT_BOUND, IDLE, TINY, exact_value
-from .kkt import SOLVED, apply_changes, changes, conditions, layout, masks, newton_exact, primal_feasible
+from .kkt import chart_rows, conditions, layout, solve_held_rows
 from .search import EPS_COARSE, FAR_GTOL, LOW_SPAN, MINIMA_SPAN, valley
 
 #: Radii (relative to Q; the first is replaced by FIRST_RING sqrt(tol)) of the rings of
@@ -69,54 +69,31 @@ def chart_points(gr, charts, idx, dzs, switches=CHART_SWITCHES):
     dzs[k] (j, 2): offsets of the net force from minimiser ``charts.opts[idx[k]]``'s along
     the basis (e1, e2) of the plane orthogonal to its u* (`Charts`). Each point solves the
     exact conditions with those two coordinates prescribed (Newton's method from the
-    expansion's first-order prediction), first with the minimiser's finger states; where the
-    finger forces leave their sets, the offending finger moves to the neighbouring state (at
-    most ``switches`` times). Points still outside are dropped. Returns the points (j, 3)
-    and, per minimiser, which offsets gave one (bool arrays).
+    expansion's prediction), first with the minimiser's finger states; where the finger
+    forces leave their sets, the offending finger moves to the neighbouring state (at most
+    ``switches`` times; the compiled `kkt.chart_rows`). Points still outside are dropped.
+    Returns the points (j, 3) and, per minimiser, which offsets gave one (bool arrays).
     """
     sizes = [len(dz) for dz in dzs]
     if not sum(sizes):
         return np.zeros((0, 3)), [np.zeros(0, dtype=bool) for _ in dzs]
     own = np.repeat(np.asarray(idx, dtype=int), sizes)
     dz = np.concatenate(dzs)
-    X0 = charts.Xc[own] + (charts.V[own] @ dz[..., None])[..., 0]
+    quad = np.stack([dz[:, 0] ** 2, 2.0 * dz[:, 0] * dz[:, 1], dz[:, 1] ** 2], axis=1)
+    X0 = charts.Xc[own] + (charts.V[own] @ dz[..., None])[..., 0] + 0.5 * (charts.X2[own] @ quad[..., None])[..., 0]
     X0[:, 6] = charts.Xc[own, 6]
-    zeta = charts.Z0[own] + dz
-    idx = np.arange(len(dz))
-    kind = np.array([charts.opts[i].kind for i in own])
-    stick = np.array([charts.opts[i].stick for i in own])
-    E1, E2 = charts.E1[own], charts.E2[own]
-    out, done = [], np.zeros(len(dz), dtype=bool)
-    for rnd in range(switches + 1):
-        Xs, res, wr, fns, _ = newton_exact(gr, kind, stick, "chart", X0, (E1[idx], E2[idx], zeta[idx]), max_iter=CHART_STEPS)
-        conv = res < SOLVED
-        ok = conv & primal_feasible(gr, kind, stick, Xs, fns)
-        out.append(wr[ok, :3])
-        done[idx[ok]] = True
-        if rnd == switches:
-            break
-        bad = np.flatnonzero(conv & ~ok)
-        if not len(bad):
-            break
-        finger, nk, ns = changes(gr, kind[bad], stick[bad], Xs[bad], fns[bad], primal_only=True)
-        r, kind, stick, X0 = apply_changes(gr, kind[bad], stick[bad], Xs[bad], fns[bad], finger, nk, ns)
-        X0[:, 6] = Xs[bad[r], 6]
-        idx = idx[bad[r]]
-        if not len(idx):
-            break
-    return np.concatenate(out), np.split(done, np.cumsum(sizes)[:-1])
+    kind, stick = charts.kinds[own], charts.sticks[own]
+    fx = np.concatenate([charts.E1[own], charts.E2[own], charts.Z0[own] + dz], axis=1)
+    F, ok = chart_rows(gr.G, gr.GtG, gr.pin_w, gr.mu, gr.f_max, gr.l1, kind, stick, np.ascontiguousarray(X0), fx,
+                       CHART_STEPS, int(switches))
+    return F[ok], np.split(ok, np.cumsum(sizes)[:-1])
 
 
 def _pinv_times(J, B):
     """pinv(J) @ B for stacks J (k, n, n), B (k, n, j): a solve where J is regular (the
     same to rounding, several times cheaper), the pseudo-inverse (PINV_RCOND) where not."""
-    X = np.full(B.shape, np.nan)
-    with np.errstate(all="ignore"):
-        try:
-            X = np.linalg.solve(J, B)
-        except np.linalg.LinAlgError:
-            pass
-    bad = ~np.all(np.isfinite(X) & (np.abs(X) < SOLVE_CAP), axis=(1, 2))
+    X, ok = solve_held_rows(np.ascontiguousarray(J, dtype=float), np.ascontiguousarray(B, dtype=float))
+    bad = ~(ok & np.all(np.isfinite(X) & (np.abs(X) < SOLVE_CAP), axis=(1, 2)))
     if bad.any():
         X[bad] = np.linalg.pinv(J[bad], rcond=PINV_RCOND) @ B[bad]
     return X
@@ -297,6 +274,7 @@ class Charts:
         n = layout(gr.m)
         self.Xc, self.V, self.X2 = np.zeros((0, n)), np.zeros((0, n, 2)), np.zeros((0, n, 3))
         self.E1, self.E2, self.Z0 = np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 2))
+        self.kinds, self.sticks = np.zeros((0, gr.m), dtype=np.int64), np.zeros((0, gr.m), dtype=np.bool_)
 
     def add(self, opts):
         """Expand the boundary pieces at the minimisers opts (list of `Optimum`); returns
@@ -304,8 +282,8 @@ class Charts:
         gr, n = self.gr, layout(self.gr.m)
         k = len(opts)
         Xc = np.array([o.X for o in opts])
-        kind = np.array([o.kind for o in opts])
-        stick = np.array([o.stick for o in opts])
+        kind = np.array([o.kind for o in opts], dtype=np.int64)
+        stick = np.array([o.stick for o in opts], dtype=np.bool_)
         B = tangent_basis(Xc[:, :3])
         e1, e2 = B[:, :, 0], B[:, :, 1]
         F0 = np.array([o.point for o in opts])
@@ -328,6 +306,7 @@ class Charts:
         self.X2 = np.concatenate([self.X2, -_pinv_times(J, D2)])  # second derivatives: (00, 01, 11)
         self.E1, self.E2 = np.concatenate([self.E1, e1]), np.concatenate([self.E2, e2])
         self.Z0 = np.concatenate([self.Z0, z0])
+        self.kinds, self.sticks = np.concatenate([self.kinds, kind]), np.concatenate([self.sticks, stick])
         return list(range(len(self.opts) - k, len(self.opts)))
 
     def flatness(self, i):
@@ -347,25 +326,13 @@ class Charts:
     def forces(self, idx, dzs):
         """The finger forces read off the expansion for offsets dzs[i] (j_i, 2) around
         minimisers ``idx[i]``, before `project`: (fn, fr, slide, fix_fn, ok_in, sizes)."""
-        gr, m = self.gr, self.gr.m
+        gr = self.gr
         sizes = [len(dz) for dz in dzs]
-        own = np.repeat(np.asarray(idx, dtype=int), sizes)
-        dz = np.concatenate(dzs)
-        quad = np.stack([dz[:, 0] ** 2, 2.0 * dz[:, 0] * dz[:, 1], dz[:, 1] ** 2], axis=1)
-        X = self.Xc[own] + (self.V[own] @ dz[..., None])[..., 0] + 0.5 * (self.X2[own] @ quad[..., None])[..., 0]
-        kd = np.array([self.opts[i].kind for i in idx])[np.repeat(np.arange(len(idx)), sizes)]
-        sk = np.array([self.opts[i].stick for i in idx])[np.repeat(np.arange(len(idx)), sizes)]
-        stk, _, _ = masks(gr, kd, sk)
-        K = len(X)
-        C = (X[:, :6] @ gr.Gt).reshape(K, m, 4)
-        z = C[..., 1:]
-        nz = np.maximum(np.sqrt((z * z).sum(2)), TINY)
-        live = kd != IDLE
-        fn = np.where(live, X[:, 8 : 8 + m] * (gr.f_max if gr.l1 else 1.0), 0.0)
-        slide = live & ~stk
-        fr = np.where(slide[..., None], (gr.mu * fn / nz)[..., None] * z, X[:, 8 + m :].reshape(K, m, 3))
-        ok_in = np.all(np.isfinite(X), axis=1) & np.all(fn >= 0, axis=1)
-        return fn, fr, slide, kd == AT_BOUND, ok_in, sizes
+        own = np.repeat(np.asarray(idx, dtype=np.int64), sizes)
+        dz = np.concatenate(dzs) if dzs else np.zeros((0, 2))
+        fn, fr, slide, fix_fn, ok_in = _expanded_forces(self.Xc, self.V, self.X2, own, np.ascontiguousarray(dz),
+                                                        self.kinds, self.sticks, gr.G, gr.mu, gr.f_max, gr.l1)
+        return fn, fr, slide, fix_fn, ok_in, sizes
 
     def points(self, idx, dzs):
         """Points (j, 3) for offsets dzs[i] (j_i, 2) around minimisers ``idx[i]``, and which
@@ -377,6 +344,47 @@ class Charts:
         F, ok = project(self.gr, fn, fr, slide, fix_fn)
         ok &= ok_in
         return F[ok], np.split(ok, np.cumsum(sizes)[:-1])
+
+
+@kernel
+def _expanded_forces(Xc, V, X2, own, dz, kinds, sticks, G, mu, f_max, l1):
+    """`Charts.forces` row by row: the unknowns ``Xc + V dz + X2 quad(dz) / 2`` of the
+    expansion ``own[j]`` at offset ``dz[j]``, read as finger forces (sliding ones on the
+    cone along ``z``)."""
+    K, n, m = len(own), Xc.shape[1], G.shape[0]
+    fn = np.zeros((K, m))
+    fr = np.zeros((K, m, 3))
+    slide = np.zeros((K, m), dtype=np.bool_)
+    fix_fn = np.zeros((K, m), dtype=np.bool_)
+    ok_in = np.ones(K, dtype=np.bool_)
+    X = np.empty(n)
+    z = np.empty(3)
+    for k in range(K):
+        o = own[k]
+        a, b = dz[k, 0], dz[k, 1]
+        q0, q1, q2 = a * a, 2.0 * a * b, b * b
+        for j in range(n):
+            X[j] = Xc[o, j] + (V[o, j, 0] * a + V[o, j, 1] * b) + 0.5 * (X2[o, j, 0] * q0 + X2[o, j, 1] * q1
+                                                                       + X2[o, j, 2] * q2)
+            ok_in[k] = ok_in[k] and np.isfinite(X[j])
+        for i in range(m):
+            kd = kinds[o, i]
+            live = kd != IDLE
+            stk = sticks[o, i] and live
+            for c in range(3):
+                acc = 0.0
+                for j in range(6):
+                    acc += G[i, 1 + c, j] * X[j]
+                z[c] = acc
+            nz = max(np.sqrt(z[0] * z[0] + z[1] * z[1] + z[2] * z[2]), TINY)
+            f = X[8 + i] * (f_max if l1 else 1.0) if live else 0.0
+            fn[k, i] = f
+            ok_in[k] = ok_in[k] and f >= 0.0
+            slide[k, i] = live and not stk
+            fix_fn[k, i] = kd == AT_BOUND
+            for c in range(3):
+                fr[k, i, c] = mu * f / nz * z[c] if slide[k, i] else X[8 + m + 3 * i + c]
+    return fn, fr, slide, fix_fn, ok_in
 
 
 class ProjectBatch:
@@ -525,14 +533,15 @@ def _refine(gr, S, tol, hull):
         bad = bad[dist[bad] < target]
         new, far = [], np.ones(len(bad), dtype=bool)
         near_idx, near_dz, near_sel = [], [], []
-        for j, o in enumerate(ringed):
-            near = far & ((normals[bad] @ o.W[:3]) > np.cos(NEAR_ANGLE))
-            if np.any(near):
-                B = tangent_basis(o.W[None, :3])[0]
-                near_idx.append(j)
-                near_dz.append((centroids[bad[near]] - o.point) @ B)
-                near_sel.append(np.flatnonzero(near))
-                far[near] = False
+        if ringed:  # each facet to the first ringed minimum whose direction is near its normal
+            close = normals[bad] @ np.array([o.W[:3] for o in ringed]).T > np.cos(NEAR_ANGLE)
+            first = np.where(close.any(axis=1), np.argmax(close, axis=1), -1)
+            for j in np.unique(first[first >= 0]):
+                o, near = ringed[j], np.flatnonzero(first == j)
+                near_idx.append(int(j))
+                near_dz.append((centroids[bad[near]] - o.point) @ tangent_basis(o.W[None, :3])[0])
+                near_sel.append(near)
+            far[first >= 0] = False
         if near_idx:  # exact boundary points (the expansion is what left these facets short)
             cp, dones = chart_points(gr, charts, near_idx, near_dz)
             new.append(cp)

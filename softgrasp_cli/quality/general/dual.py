@@ -130,7 +130,7 @@ def newton(gr, W, eps, mode, fixed=None, tol=DECREMENT_TOL, gtol=MOMENT_STOP, ma
     W = np.array(W, dtype=float, order="C")
     a = np.zeros((len(W), 3)) if fixed is None else np.ascontiguousarray(fixed, dtype=float)
     row_tol = (tol if free_tol is None else free_tol) * gr.f_max
-    val, grad = _newton_rows(gr.G, gr.mu, gr.f_max, gr.l1, W, float(eps), _MODES[mode], a, row_tol,
+    val, grad = _newton_rows(gr.G, gr.GtG, gr.mu, gr.f_max, gr.l1, W, float(eps), _MODES[mode], a, row_tol,
                              gtol * gr.f_max, int(max_iter), -1.0 if prune is None else float(prune))
     return W, val, grad
 
@@ -140,91 +140,81 @@ _MODES = {"lam": 0, "radial": 1, "sphere": 2}
 
 
 @kernel
-def _smooth_row(G, mu, f_max, l1, w, eps, grad, H):
+def _smooth_row(G, GtG, mu, f_max, l1, w, eps, grad, H):
     """H_eps at one dual point w (6,): returns the value and fills its gradient (6,) and
     Hessian (6, 6) (the value and gradient of `smooth`, one row).
 
     Per finger the Hessian is ``G^T M G`` with ``M`` (4, 4) ``a j j^T + b (P - zh zh^T)``,
     ``j = (1, mu zh)``, ``zh = z / s``, ``P`` the projection on the friction components; for
     l1 less the outer product of the gradient over ``f_max eps`` (the log-sum-exp's
-    coupling of the fingers).
+    coupling of the fingers). It is summed as ``a jg jg^T + b (GtG - gz gz^T)``
+    (``jg = G^T j``, ``gz`` the friction rows' ``G^T zh``, ``GtG`` theirs ``G^T G``), upper
+    triangle only; for l1 the first term and the coupling together as the weighted
+    covariance of the ``jg`` (``sum th_i (jg_i - gbar)(jg_i - gbar)^T + th_0 gbar gbar^T``
+    over ``eps``, ``th_0`` the share of the zero force): both sums of positive terms, where
+    their difference would cancel to rounding at small eps.
     """
     m = G.shape[0]
-    C = np.zeros((m, 4))
+    C = np.empty((m, 4))
+    s = np.empty(m)
+    th = np.empty(m)
     for i in range(m):
         for r in range(4):
             acc = 0.0
             for j in range(6):
                 acc += G[i, r, j] * w[j]
             C[i, r] = acc
-    s = np.empty(m)
-    g = np.empty(m)
-    for i in range(m):
         s[i] = np.sqrt(C[i, 1] ** 2 + C[i, 2] ** 2 + C[i, 3] ** 2 + eps * eps)
-        g[i] = C[i, 0] + mu * s[i]
-    th = np.empty(m)
+    th0 = 0.0
     if l1:
         top = 0.0
         for i in range(m):
-            top = max(top, g[i])
+            top = max(top, C[i, 0] + mu * s[i])
         den = np.exp(-top / eps)
         for i in range(m):
-            th[i] = np.exp((g[i] - top) / eps)
+            th[i] = np.exp((C[i, 0] + mu * s[i] - top) / eps)
             den += th[i]
         for i in range(m):
             th[i] /= den
+        th0 = np.exp(-top / eps) / den
         val = f_max * (top + eps * np.log(den))
     else:
         acc = 0.0
         for i in range(m):
-            x = g[i] / eps
+            x = (C[i, 0] + mu * s[i]) / eps
             acc += max(x, 0.0) + np.log1p(np.exp(-abs(x)))
             th[i] = 1.0 / (1.0 + np.exp(-x)) if x >= 0.0 else np.exp(x) / (1.0 + np.exp(x))
         val = f_max * eps * acc
     for j in range(6):
         grad[j] = 0.0
-        for k in range(6):
+        for k in range(j, 6):
             H[j, k] = 0.0
-    y = np.empty(4)
-    jv = np.empty(4)
-    M = np.empty((4, 4))
-    GM = np.empty((4, 6))
+    gz = np.empty(6)
+    jg = np.empty((m, 6))
     for i in range(m):
-        ms = mu / s[i]
-        y[0] = th[i]
-        jv[0] = 1.0
-        for r in range(1, 4):
-            y[r] = th[i] * ms * C[i, r]
-            jv[r] = ms * C[i, r]
         for j in range(6):
-            acc = 0.0
-            for r in range(4):
-                acc += y[r] * G[i, r, j]
-            grad[j] += f_max * acc
-        a = th[i] / eps if l1 else th[i] * (1.0 - th[i]) / eps
-        b = th[i] * ms
-        for r in range(4):
-            for c in range(4):
-                M[r, c] = a * jv[r] * jv[c]
-        for r in range(1, 4):
-            for c in range(1, 4):
-                M[r, c] += b * ((1.0 if r == c else 0.0) - C[i, r] * C[i, c] / (s[i] * s[i]))
-        for r in range(4):
-            for j in range(6):
-                acc = 0.0
-                for c in range(4):
-                    acc += M[r, c] * G[i, c, j]
-                GM[r, j] = acc
+            gz[j] = (G[i, 1, j] * C[i, 1] + G[i, 2, j] * C[i, 2] + G[i, 3, j] * C[i, 3]) / s[i]
+            jg[i, j] = G[i, 0, j] + mu * gz[j]
+            grad[j] += th[i] * jg[i, j]
+        a = 0.0 if l1 else th[i] * (1.0 - th[i]) / eps
+        b = th[i] * mu / s[i]
         for j in range(6):
-            for k in range(6):
-                acc = 0.0
-                for r in range(4):
-                    acc += G[i, r, j] * GM[r, k]
-                H[j, k] += f_max * acc
+            for k in range(j, 6):
+                H[j, k] += f_max * (a * jg[i, j] * jg[i, k] + b * (GtG[i, j, k] - gz[j] * gz[k]))
     if l1:
+        c = f_max / eps
+        for i in range(m):
+            for j in range(6):
+                dj = jg[i, j] - grad[j]
+                for k in range(j, 6):
+                    H[j, k] += c * th[i] * dj * (jg[i, k] - grad[k])
         for j in range(6):
-            for k in range(6):
-                H[j, k] -= grad[j] * grad[k] / (f_max * eps)
+            for k in range(j, 6):
+                H[j, k] += c * th0 * grad[j] * grad[k]
+    for j in range(6):
+        grad[j] *= f_max
+        for k in range(j):
+            H[j, k] = H[k, j]
     return val
 
 
@@ -341,7 +331,7 @@ def _direction(H, grad, w, B, mode, d):
 
 
 @kernel
-def _newton_rows(G, mu, f_max, l1, W, eps, mode, a, row_tol, moment_tol, max_iter, prune):
+def _newton_rows(G, GtG, mu, f_max, l1, W, eps, mode, a, row_tol, moment_tol, max_iter, prune):
     """The loop of `newton` over rows of W (K, 6), updated in place; returns H_eps (K,)
     and its gradients (K, 6). ``mode`` 0 lam, 1 radial (u . a = 1), 2 sphere; ``prune``
     < 0 for none."""
@@ -363,7 +353,7 @@ def _newton_rows(G, mu, f_max, l1, W, eps, mode, a, row_tol, moment_tol, max_ite
     for k in range(K):
         if mode == 1:
             tangent_row(a[k], Bs[k])
-        val[k] = _smooth_row(G, mu, f_max, l1, W[k], eps, grad[k], H[k])
+        val[k] = _smooth_row(G, GtG, mu, f_max, l1, W[k], eps, grad[k], H[k])
     for it in range(max_iter):
         vmin = np.inf
         for k in range(K):
@@ -407,7 +397,7 @@ def _newton_rows(G, mu, f_max, l1, W, eps, mode, a, row_tol, moment_tol, max_ite
                     nu = np.sqrt(trial[0] ** 2 + trial[1] ** 2 + trial[2] ** 2)
                     for j in range(3):
                         trial[j] /= nu
-            vt = _smooth_row(G, mu, f_max, l1, trial, eps, gt, Ht)
+            vt = _smooth_row(G, GtG, mu, f_max, l1, trial, eps, gt, Ht)
             ok = vt <= val[k] - ARMIJO * dec[k] or (dec[k] <= FLAT_DECREMENT * abs(val[k])
                                                     and vt <= val[k] * (1 + FLAT_RISE))
             sd = nd[k] * scale[k]

@@ -30,6 +30,7 @@ class Grasp:
     G: np.ndarray  # (m, 4, 6)
     Gt: np.ndarray  # (6, 4m)
     Gf: np.ndarray  # (4m, 6)
+    GtG: np.ndarray  # (m, 6, 6): per finger, the friction rows' G^T G (its Hessians' constant part)
     pin_w: np.ndarray  # (m, 3) bool: friction components that do not exist (e_n = 0 torsion)
     lam0: np.ndarray  # (3, 3): a first lam for u, lam0 @ u, least squares over the rows of G
     m: int
@@ -62,6 +63,7 @@ def make_grasp(points, normals, t1, e_n, center, mu, f_max, l1) -> Grasp:
         G=G,
         Gt=np.ascontiguousarray(G.reshape(-1, 6).T),
         Gf=np.ascontiguousarray(G.reshape(-1, 6)),
+        GtG=np.ascontiguousarray(np.einsum("mrj,mrk->mjk", G[:, 1:], G[:, 1:])),
         pin_w=pin_w,
         lam0=lam0,
         m=m,

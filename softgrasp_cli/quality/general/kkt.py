@@ -99,26 +99,8 @@ def conditions(gr, kind, stick, mode, X, fixed):
     R, J = np.zeros((K, n)), np.zeros((K, n, n))
     wr, fn = np.zeros((K, 6)), np.zeros((K, gr.m))
     kd, sk, fx = _rows(kind, stick, mode, fixed, K)
-    _conditions_rows(gr.G, gr.pin_w, gr.mu, gr.f_max, gr.l1, kd, sk, _MODES[mode], X, fx, R, J, wr, fn)
+    _conditions_rows(gr.G, gr.GtG, gr.pin_w, gr.mu, gr.f_max, gr.l1, kd, sk, _MODES[mode], X, fx, R, J, wr, fn)
     return R, J, wr, fn
-
-
-def newton_exact(gr, kind, stick, mode, X, fixed, max_iter=KKT_STEPS):
-    """Newton's method on the exact conditions, batched over rows of any structures: a row
-    stops when converged to rounding, or when after KKT_PATIENCE steps it is still above
-    KKT_FAR; a singular or ill-posed step is replaced by the least-squares one.
-
-    Returns X, the residual norms (K,) relative to f_max, the net wrenches (K, 6), the normal
-    forces (K, m) and the last Jacobians (K, n, n).
-    """
-    X = np.array(X, dtype=float, order="C")
-    K, n = X.shape
-    R, J = np.zeros((K, n)), np.zeros((K, n, n))
-    wr, fn, res = np.zeros((K, 6)), np.zeros((K, gr.m)), np.zeros(K)
-    kd, sk, fx = _rows(kind, stick, mode, fixed, K)
-    _newton_exact_rows(gr.G, gr.pin_w, gr.mu, gr.f_max, gr.l1, kd, sk, _MODES[mode], X, fx, int(max_iter),
-                       R, J, wr, fn, res)
-    return X, res, wr, fn, J
 
 
 #: The modes of `conditions`, as the compiled rows take them.
@@ -141,34 +123,41 @@ def _rows(kind, stick, mode, fixed, K):
 
 
 @kernel
-def _conditions_rows(G, pin_w, mu, f_max, l1, kind, stick, mode, X, fx, R, J, wr, fn):
+def _conditions_rows(G, GtG, pin_w, mu, f_max, l1, kind, stick, mode, X, fx, R, J, wr, fn):
     """`conditions` over rows (R, J, wr, fn filled)."""
     for k in range(X.shape[0]):
-        _conditions_row(G, pin_w, mu, f_max, l1, kind[k], stick[k], mode, X[k], fx[k], R[k], J[k], wr[k], fn[k])
+        _conditions_row(G, GtG, pin_w, mu, f_max, l1, kind[k], stick[k], mode, X[k], fx[k], R[k], J[k], wr[k], fn[k])
 
 
 @kernel
-def _newton_exact_rows(G, pin_w, mu, f_max, l1, kind, stick, mode, X, fx, max_iter, R, J, wr, fn, res):
-    """The loop of `newton_exact`, row by row (X updated in place; R, J, wr, fn, res filled)."""
-    K, n = X.shape
+def _newton_exact_row(G, GtG, pin_w, mu, f_max, l1, kind, stick, mode, X, fx, max_iter, R, J, wr, fn, res):
+    """Newton's method on the exact conditions of one row: it stops when converged to
+    rounding (KKT_CONVERGED), or when after KKT_PATIENCE steps it is still above KKT_FAR; a
+    singular or ill-posed step is replaced by the least-squares one. X is updated in place;
+    R, J (the last Jacobian), wr (the net wrench), fn (the normal forces) and res (1,) (the
+    residual norm relative to f_max) are filled."""
+    n = X.shape[0]
     d = np.empty(n)
-    for k in range(K):
-        _hold_row(pin_w, f_max, l1, kind[k], stick[k], X[k])
-        for it in range(max_iter + 1):
-            _conditions_row(G, pin_w, mu, f_max, l1, kind[k], stick[k], mode, X[k], fx[k], R[k], J[k], wr[k], fn[k])
-            r = 0.0
-            fin = True
-            for j in range(n):
-                r = max(r, abs(R[k, j]))
-                fin = fin and np.isfinite(R[k, j])
-            r /= f_max
-            res[k] = r if fin else np.inf
-            if not fin or r < KKT_CONVERGED or (it >= KKT_PATIENCE and r >= KKT_FAR) or it == max_iter:
-                break
-            _newton_step(J[k], R[k], d)
-            for j in range(n):
-                X[k, j] -= d[j]
-            _hold_row(pin_w, f_max, l1, kind[k], stick[k], X[k])
+    A = np.empty((n, n))
+    b = np.empty(n)
+    x = np.empty(n)
+    free = np.empty(n, dtype=np.int64)
+    _hold_row(pin_w, f_max, l1, kind, stick, X)
+    for it in range(max_iter + 1):
+        _conditions_row(G, GtG, pin_w, mu, f_max, l1, kind, stick, mode, X, fx, R, J, wr, fn)
+        r = 0.0
+        fin = True
+        for j in range(n):
+            r = max(r, abs(R[j]))
+            fin = fin and np.isfinite(R[j])
+        r /= f_max
+        res[0] = r if fin else np.inf
+        if not fin or r < KKT_CONVERGED or (it >= KKT_PATIENCE and r >= KKT_FAR) or it == max_iter:
+            break
+        _newton_step(J, R, d, A, b, x, free)
+        for j in range(n):
+            X[j] -= d[j]
+        _hold_row(pin_w, f_max, l1, kind, stick, X)
 
 
 @kernel
@@ -187,11 +176,12 @@ def _hold_row(pin_w, f_max, l1, kind, stick, X):
 
 
 @kernel
-def _newton_step(J, R, d):
+def _newton_step(J, R, d, A, b, x, free):
     """d = J^-1 R; where J is singular or a component of the step is above STEP_CAP, the
-    minimum-norm least-squares step (regularised normal equations), non-finite parts 0."""
+    minimum-norm least-squares step (regularised normal equations), non-finite parts 0.
+    A, b, x (n, n), (n,), (n,) and free (n,) int are `solve_held`'s scratch."""
     n = J.shape[0]
-    if solve_lu(J.copy(), R.copy(), d):
+    if solve_held(J, R, d, A, b, x, free):
         fine = True
         for j in range(n):
             fine = fine and np.isfinite(d[j]) and abs(d[j]) < STEP_CAP
@@ -211,7 +201,65 @@ def _newton_step(J, R, d):
 
 
 @kernel
-def _conditions_row(G, pin_w, mu, f_max, l1, kind, stick, mode, X, fx, R, J, wr, fn):
+def solve_held(J, R, d, A, b, x, free):
+    """d = J^-1 R (J, R unchanged), the rows that hold an unknown (identity rows: half of
+    them or more where fingers slide) solved first, so that only the others' block goes
+    through the elimination, whose cost is cubic in its size. A, b, x (n, n), (n,), (n,)
+    and free (n,) int are scratch. Returns False where a pivot vanishes."""
+    n = J.shape[0]
+    nf = 0
+    for r in range(n):
+        held = J[r, r] == 1.0
+        if held:
+            for q in range(n):
+                if q != r and J[r, q] != 0.0:
+                    held = False
+                    break
+        if held:
+            d[r] = R[r]
+        else:
+            d[r] = 0.0  # so that the sums below take the held unknowns' steps alone
+            free[nf] = r
+            nf += 1
+    for i in range(nf):
+        p = free[i]
+        acc = R[p]
+        for q in range(n):
+            acc -= J[p, q] * d[q]
+        b[i] = acc
+        for j in range(nf):
+            A[i, j] = J[p, free[j]]
+    ok = solve_lu(A[:nf, :nf], b[:nf], x[:nf])
+    for i in range(nf):
+        d[free[i]] = x[i]
+    return ok
+
+
+@kernel
+def solve_held_rows(J, B):
+    """X[k] = J[k]^-1 B[k] for stacks J (K, n, n), B (K, n, j) by `solve_held`, and per
+    row whether every solve had its pivots (K,) bool."""
+    K, n, nb = B.shape
+    X = np.empty((K, n, nb))
+    ok = np.ones(K, dtype=np.bool_)
+    A = np.empty((n, n))
+    b = np.empty(n)
+    x = np.empty(n)
+    free = np.empty(n, dtype=np.int64)
+    d = np.empty(n)
+    r = np.empty(n)
+    for k in range(K):
+        for c in range(nb):
+            for j in range(n):
+                r[j] = B[k, j, c]
+            ok[k] = solve_held(J[k], r, d, A, b, x, free) and ok[k]
+            for j in range(n):
+                X[k, j, c] = d[j]
+    return X, ok
+
+
+@kernel
+def _conditions_row(G, GtG, pin_w, mu, f_max, l1, kind, stick, mode, X, fx, R, J, wr, fn):
     """`conditions` of one row: fills R (n,), J (n, n), wr (6,) and fn (m,)."""
     m = G.shape[0]
     n = 8 + 4 * m
@@ -222,6 +270,7 @@ def _conditions_row(G, pin_w, mu, f_max, l1, kind, stick, mode, X, fx, R, J, wr,
     z = np.empty(3)
     zh = np.empty(3)
     jg = np.empty(6)
+    gz = np.empty(6)
     for i in range(m):
         stk = stick[i] and kind[i] != IDLE
         cn = 0.0
@@ -252,11 +301,10 @@ def _conditions_row(G, pin_w, mu, f_max, l1, kind, stick, mode, X, fx, R, J, wr,
         # a sliding finger's force turns with z: coef (I - zh zh^T) through its rows of G
         if not stk:
             for p in range(6):
-                pz = zh[0] * G[i, 1, p] + zh[1] * G[i, 2, p] + zh[2] * G[i, 3, p]
+                gz[p] = zh[0] * G[i, 1, p] + zh[1] * G[i, 2, p] + zh[2] * G[i, 3, p]
+            for p in range(6):
                 for q in range(6):
-                    qz = zh[0] * G[i, 1, q] + zh[1] * G[i, 2, q] + zh[2] * G[i, 3, q]
-                    gg = G[i, 1, p] * G[i, 1, q] + G[i, 2, p] * G[i, 2, q] + G[i, 3, p] * G[i, 3, q]
-                    J[p, q] += coef * (gg - pz * qz)
+                    J[p, q] += coef * (GtG[i, p, q] - gz[p] * gz[q])
         for p in range(6):
             J[p, 8 + i] = sig * jg[p]
             if stk:
@@ -351,86 +399,6 @@ def unknowns(gr, kind, stick, head, t, fn, w):
     return hold(gr, kind, stick, X)
 
 
-def finger_forces(gr, kind, stick, X, fns):
-    """Per finger at exact solutions: g (K, m) and the friction vectors w (K, m, 3)."""
-    K, m = len(X), gr.m
-    C = (X[:, :6] @ gr.Gt).reshape(K, m, 4)
-    z = C[..., 1:]
-    nz = np.sqrt((z * z).sum(2))
-    g = C[..., 0] + gr.mu * nz
-    stk = stick & (kind != IDLE)
-    slide_w = (gr.mu * fns / np.maximum(nz, TINY))[..., None] * z
-    w = np.where(stk[..., None], X[:, 8 + m :].reshape(K, m, 3), np.where((nz > 0)[..., None], slide_w, 0.0))
-    return g, w
-
-
-def changes(gr, kind, stick, X, fns, tol=CHECK_TOL, primal_only=False):
-    """The first structure change each exact solution asks for.
-
-    Primal ones first (a force outside its finger's set), then, unless ``primal_only``, dual
-    ones (a sign of g disagreeing with the finger's state), fingers in order. Returns
-    ``(finger, new_kind, new_stick)`` (K,) arrays; ``finger`` is -1 where the solution is
-    optimal (no change) and -2 where none can help (l1 with t < 0).
-    """
-    K, m, f_max = len(X), gr.m, gr.f_max
-    g, w = finger_forces(gr, kind, stick, X, fns)
-    stk = stick & (kind != IDLE)
-    fric = stk & (np.sqrt((w * w).sum(2)) > gr.mu * np.maximum(fns, 0.0) * (1 + tol) + tol * f_max)
-    low = (kind == FREE) & (fns < -tol * f_max)
-    high = (kind == FREE) & (fns > f_max * (1 + tol)) & (not gr.l1)
-    pr = np.stack([fric, low | high], axis=2).reshape(K, 2 * m)
-    has_pr = pr.any(axis=1)
-    kp = np.argmax(pr, axis=1)
-    ip = kp // 2
-    rows = np.arange(K)
-    pk = np.where(kp % 2 == 0, kind[rows, ip], np.where(low[rows, ip], IDLE, AT_BOUND))
-    ps = np.where(kp % 2 == 0, False, stick[rows, ip])
-    finger = np.where(has_pr, ip, -1)
-    new_kind, new_stick = pk, ps
-    if not primal_only:
-        if gr.l1:
-            t = X[:, 7]
-            dual = (kind == IDLE) & (g > t[:, None] + tol)
-        else:
-            dual = ((kind == AT_BOUND) & (g < -tol)) | ((kind == IDLE) & (g > tol))
-        has_d = dual.any(axis=1) & ~has_pr
-        idl = np.argmax(dual, axis=1)
-        finger = np.where(has_d, idl, finger)
-        new_kind = np.where(has_d, FREE, new_kind)
-        new_stick = np.where(has_d, stick[rows, idl], new_stick)
-        if gr.l1:
-            finger = np.where((finger == -1) & (X[:, 7] < -tol), -2, finger)
-    return finger, new_kind, new_stick
-
-
-def primal_feasible(gr, kind, stick, X, fns, tol=CHECK_TOL):
-    """Rows (K,) whose finger forces lie in the friction sets (sliding ones do by construction)."""
-    m, f_max = gr.m, gr.f_max
-    live = kind != IDLE
-    ok = ~live | ((fns >= -tol * f_max) & (fns <= f_max * (1 + tol)))
-    stk = stick & live
-    w = X[:, 8 + m :].reshape(len(X), m, 3)
-    ok &= ~stk | (np.sqrt((w * w).sum(2)) <= gr.mu * np.maximum(fns, 0.0) * (1 + tol) + tol * f_max)
-    ok = ok.all(axis=1)
-    if gr.l1:
-        ok &= np.where(live, fns, 0.0).sum(1) <= f_max * (1 + tol)
-    return ok
-
-
-def apply_changes(gr, kind, stick, X, fns, finger, new_kind, new_stick):
-    """Rows (r,) with a change: their new structures, and unknowns rebuilt from the solution."""
-    r = np.flatnonzero(finger >= 0)
-    kind2, stick2 = kind[r].copy(), stick[r].copy()
-    f = finger[r]
-    kind2[np.arange(len(r)), f] = new_kind[r]
-    stick2[np.arange(len(r)), f] = new_stick[r]
-    _, w = finger_forces(gr, kind[r], stick[r], X[r], fns[r])
-    fn = fns[r].copy()
-    fn[np.arange(len(r)), f] = np.clip(fn[np.arange(len(r)), f], 0.0, gr.f_max)
-    X2 = unknowns(gr, kind2, stick2, X[r, :7], X[r, 7], fn, w)
-    return r, kind2, stick2, X2
-
-
 @dataclass(frozen=True, slots=True)
 class Optimum:
     """An exact solution: a dual point with its active structure and primal point.
@@ -451,17 +419,17 @@ class Optimum:
 
 def _isolated(gr, kind, stick, J):
     """Whether the Jacobians J (K, n, n) of the conditions, held unknowns left out, are
-    regular (K,) bool; rows that hold the same unknowns share one batched SVD."""
+    regular (K,) bool; rows that keep as many unknowns share one batched SVD."""
     stk, pin_phi, pin_w = masks(gr, kind, stick)
     K = len(J)
     keep = np.concatenate([np.ones((K, 7), dtype=bool), np.full((K, 1), gr.l1), ~pin_phi, ~pin_w.reshape(K, -1)], axis=1)
-    groups = {}
-    for k in range(K):
-        groups.setdefault(keep[k].tobytes(), []).append(k)
+    sizes = keep.sum(axis=1)
+    order = np.argsort(~keep, axis=1, kind="stable")  # each row's kept unknowns first, in order
     out = np.zeros(K, dtype=bool)
-    for rows in groups.values():
-        idx = np.flatnonzero(keep[rows[0]])
-        sv = np.linalg.svd(J[rows][:, idx][:, :, idx], compute_uv=False)
+    for size in np.unique(sizes):
+        rows = np.flatnonzero(sizes == size)
+        idx = order[rows, :size]
+        sv = np.linalg.svd(J[rows[:, None, None], idx[:, :, None], idx[:, None, :]], compute_uv=False)
         out[rows] = sv[:, -1] > ISOLATED_SV * sv[:, 0]
     return out
 
@@ -471,9 +439,9 @@ def polish(gr, W, eps, mode="sphere", a=None, max_changes=MAX_CHANGES):
 
     mode "sphere": KKT points of min h on the sphere; "radial": the boundary points along
     ``a`` (K, 3), the dual points having ``u . a = 1``. The finger states read off the
-    smoothed solutions fix square systems (`conditions`), solved together whatever their
-    structures; after Newton's method, a finger whose force leaves its bounds or whose dual
-    sign disagrees is moved to the neighbouring state and the row solved again.
+    smoothed solutions fix square systems (`conditions`); after Newton's method, a finger
+    whose force leaves its bounds or whose dual sign disagrees is moved to the neighbouring
+    state and the row solved again (the compiled `_polish_rows`, row by row).
     """
     K = len(W)
     out = [None] * K
@@ -483,33 +451,185 @@ def polish(gr, W, eps, mode="sphere", a=None, max_changes=MAX_CHANGES):
     C = (W @ gr.Gt).reshape(K, gr.m, 4)
     t = (C[..., 0] + gr.mu * np.sqrt((C[..., 1:] ** 2).sum(2))).max(axis=1)
     X = unknowns(gr, kind, stick, np.concatenate([W, kappa[:, None]], axis=1), t, fn, w)
-    rows = np.arange(K)
-    for _ in range(max_changes + 1):
-        live = (kind != IDLE).any(axis=1)
-        rows, kind, stick, X = rows[live], kind[live], stick[live], X[live]
-        if not len(rows):
-            break
-        fixed = None if a is None else a[rows]
-        X, res, wr, fns, Js = newton_exact(gr, kind, stick, mode, X, fixed)
-        conv = res < SOLVED
-        rows, kind, stick, X, wr, fns, Js = rows[conv], kind[conv], stick[conv], X[conv], wr[conv], fns[conv], Js[conv]
-        if not len(rows):
-            break
-        finger, nk, ns = changes(gr, kind, stick, X, fns)
-        done = np.flatnonzero(finger == -1)
-        if len(done):
-            values = exact_value(gr, X[done, :6])
-            match = np.isfinite(values) & (np.abs(values - X[done, 6]) <= VALUE_MATCH * gr.f_max)
-            done, values = done[match], values[match]
-            isolated = _isolated(gr, kind[done], stick[done], Js[done]) if len(done) else []
-            for j, v, iso in zip(done, values, isolated):
-                out[rows[j]] = Optimum(
-                    X=X[j], W=X[j, :6].copy(), kind=kind[j], stick=stick[j], value=float(v),
-                    point=wr[j, :3].copy(), isolated=bool(iso),
-                )
-        r, kind, stick, X = apply_changes(gr, kind, stick, X, fns, finger, nk, ns)
-        rows = rows[r]
-        if not len(rows):
-            break
+    kd, sk, fx = _rows(kind, stick, mode, a, K)
+    n = X.shape[1]
+    J, wr, fns = np.zeros((K, n, n)), np.zeros((K, 6)), np.zeros((K, gr.m))
+    done = _polish_rows(gr.G, gr.GtG, gr.pin_w, gr.mu, gr.f_max, gr.l1, kd, sk, _MODES[mode], X, fx,
+                        int(max_changes), J, wr, fns)
+    rows = np.flatnonzero(done)
+    if not len(rows):
+        return out
+    values = exact_value(gr, X[rows, :6])
+    match = np.isfinite(values) & (np.abs(values - X[rows, 6]) <= VALUE_MATCH * gr.f_max)
+    rows, values = rows[match], values[match]
+    isolated = _isolated(gr, kd[rows], sk[rows], J[rows]) if len(rows) else []
+    for j, v, iso in zip(rows, values, isolated):
+        out[j] = Optimum(X=X[j], W=X[j, :6].copy(), kind=kd[j], stick=sk[j], value=float(v), point=wr[j, :3].copy(),
+                         isolated=bool(iso))
     return out
 
+
+@kernel
+def _polish_rows(G, GtG, pin_w, mu, f_max, l1, kind, stick, mode, X, fx, max_changes, J, wr, fns):
+    """The loop of `polish`, row by row: Newton's method on the exact conditions, then the
+    first structure change the solution asks for (`_change_row`), applied
+    (`_apply_change_row`), at most ``max_changes`` times. X, kind and stick are updated in place and J, wr and fns
+    filled; returns which rows ended at an optimum (no change asked for) (K,) bool."""
+    K, n = X.shape
+    m = G.shape[0]
+    done = np.zeros(K, dtype=np.bool_)
+    R = np.empty(n)
+    res = np.empty(1)
+    w = np.empty((m, 3))
+    for k in range(K):
+        for _ in range(max_changes + 1):
+            live = False
+            for i in range(m):
+                live = live or kind[k, i] != IDLE
+            if not live:
+                break
+            _newton_exact_row(G, GtG, pin_w, mu, f_max, l1, kind[k], stick[k], mode, X[k], fx[k], KKT_STEPS,
+                              R, J[k], wr[k], fns[k], res)
+            if not res[0] < SOLVED:
+                break
+            finger, new_kind, new_stick = _change_row(G, mu, f_max, l1, kind[k], stick[k], X[k], fns[k], w, False)
+            if finger == -1:
+                done[k] = True
+                break
+            if finger < 0:
+                break
+            _apply_change_row(pin_w, f_max, l1, kind[k], stick[k], X[k], fns[k], w, finger, new_kind, new_stick)
+    return done
+
+
+@kernel
+def _apply_change_row(pin_w, f_max, l1, kind, stick, X, fns, w, finger, new_kind, new_stick):
+    """A structure change of one row, in place: the new state of ``finger``, and the solution's
+    forces (w (m, 3) from `_change_row`; the changed finger's normal force clipped to its
+    bounds) as the start of the next solve, held unknowns set."""
+    m = kind.shape[0]
+    kind[finger] = new_kind
+    stick[finger] = new_stick
+    for i in range(m):
+        f = fns[i]
+        if i == finger:
+            f = min(max(f, 0.0), f_max)
+        X[8 + i] = f / f_max if l1 else f
+        for c in range(3):
+            X[8 + m + 3 * i + c] = w[i, c]
+    if not l1:
+        X[7] = 0.0
+    _hold_row(pin_w, f_max, l1, kind, stick, X)
+
+
+@kernel
+def _change_row(G, mu, f_max, l1, kind, stick, X, fns, w, primal_only):
+    """The first structure change an exact solution of one row asks for: primal ones first
+    (a force outside its finger's set, slack CHECK_TOL), then, unless ``primal_only``, dual
+    ones (a sign of g disagreeing with the finger's state), fingers in order. Returns
+    ``(finger, new_kind, new_stick)``, ``finger`` -1 where the solution is optimal and -2
+    where no change can help (l1 with t < 0); fills w (m, 3) with the fingers' friction
+    vectors (a sliding one's along z, ``mu f_n`` long)."""
+    m = G.shape[0]
+    tol = CHECK_TOL
+    g = np.empty(m)
+    for i in range(m):
+        cn = 0.0
+        z0 = z1 = z2 = 0.0
+        for j in range(6):
+            cn += G[i, 0, j] * X[j]
+            z0 += G[i, 1, j] * X[j]
+            z1 += G[i, 2, j] * X[j]
+            z2 += G[i, 3, j] * X[j]
+        nz = np.sqrt(z0 * z0 + z1 * z1 + z2 * z2)
+        g[i] = cn + mu * nz
+        stk = stick[i] and kind[i] != IDLE
+        if stk:
+            for c in range(3):
+                w[i, c] = X[8 + m + 3 * i + c]
+        elif nz > 0:
+            sc = mu * fns[i] / max(nz, TINY)
+            w[i, 0], w[i, 1], w[i, 2] = sc * z0, sc * z1, sc * z2
+        else:
+            w[i, 0] = w[i, 1] = w[i, 2] = 0.0
+    for i in range(m):  # primal: a force outside its finger's set
+        stk = stick[i] and kind[i] != IDLE
+        nw = np.sqrt(w[i, 0] ** 2 + w[i, 1] ** 2 + w[i, 2] ** 2)
+        if stk and nw > mu * max(fns[i], 0.0) * (1 + tol) + tol * f_max:
+            return i, kind[i], False
+        free = kind[i] == FREE
+        low = free and fns[i] < -tol * f_max
+        high = free and fns[i] > f_max * (1 + tol) and not l1
+        if low or high:
+            return i, IDLE if low else AT_BOUND, stick[i]
+    if primal_only:
+        return -1, 0, False
+    for i in range(m):  # dual: a sign of g disagreeing with the finger's state
+        if l1:
+            wrong = kind[i] == IDLE and g[i] > X[7] + tol
+        else:
+            wrong = (kind[i] == AT_BOUND and g[i] < -tol) or (kind[i] == IDLE and g[i] > tol)
+        if wrong:
+            return i, FREE, stick[i]
+    if l1 and X[7] < -tol:
+        return -2, 0, False
+    return -1, 0, False
+
+
+@kernel
+def _feasible_row(mu, f_max, l1, kind, stick, X, fns):
+    """Whether the finger forces of one row's solution lie in the friction sets (slack
+    CHECK_TOL; sliding ones do by construction)."""
+    m = kind.shape[0]
+    tol = CHECK_TOL
+    total = 0.0
+    for i in range(m):
+        if kind[i] == IDLE:
+            continue
+        total += fns[i]
+        if not (fns[i] >= -tol * f_max and fns[i] <= f_max * (1 + tol)):
+            return False
+        if stick[i]:
+            nw = 0.0
+            for c in range(3):
+                nw += X[8 + m + 3 * i + c] ** 2
+            if not np.sqrt(nw) <= mu * max(fns[i], 0.0) * (1 + tol) + tol * f_max:
+                return False
+    return not l1 or total <= f_max * (1 + tol)
+
+
+@kernel
+def chart_rows(G, GtG, pin_w, mu, f_max, l1, kind, stick, X, fx, max_iter, switches):
+    """Exact boundary points of prescribed chart coordinates (mode "chart", see
+    `conditions`), row by row: Newton's method (``max_iter`` steps at most); a converged
+    solution whose forces leave their sets (`_feasible_row`) has the first offending
+    finger moved to the neighbouring state (`_change_row`, primal only) and is solved again,
+    at most ``switches`` times. kind, stick and X change in place; returns the net forces
+    (K, 3) and which rows gave a point (K,) bool."""
+    K, n = X.shape
+    m = G.shape[0]
+    F = np.zeros((K, 3))
+    ok = np.zeros(K, dtype=np.bool_)
+    R = np.empty(n)
+    J = np.empty((n, n))
+    wr = np.empty(6)
+    fns = np.empty(m)
+    res = np.empty(1)
+    w = np.empty((m, 3))
+    for k in range(K):
+        for rnd in range(switches + 1):
+            _newton_exact_row(G, GtG, pin_w, mu, f_max, l1, kind[k], stick[k], 2, X[k], fx[k], max_iter, R, J, wr,
+                              fns, res)
+            if not res[0] < SOLVED:
+                break
+            if _feasible_row(mu, f_max, l1, kind[k], stick[k], X[k], fns):
+                ok[k] = True
+                F[k, 0], F[k, 1], F[k, 2] = wr[0], wr[1], wr[2]
+                break
+            if rnd == switches:
+                break
+            finger, new_kind, new_stick = _change_row(G, mu, f_max, l1, kind[k], stick[k], X[k], fns, w, True)
+            if finger < 0:
+                break
+            _apply_change_row(pin_w, f_max, l1, kind[k], stick[k], X[k], fns, w, finger, new_kind, new_stick)
+    return F, ok

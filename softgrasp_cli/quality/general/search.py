@@ -124,10 +124,12 @@ class Search:
             found = [c for c in polish(gr, W[picked], eps) if c is not None] if picked else []
             if found:
                 break
+        known = np.array([o.W[:3] for o in self.optima]).reshape(-1, 3)
         for cand in found:
-            if all(cand.W[:3] @ o.W[:3] < 1.0 - DISTINCT for o in self.optima):
+            if not np.any(known @ cand.W[:3] >= 1.0 - DISTINCT):
                 self.optima.append(cand)
                 self.points.append(cand.point[None])
+                known = np.vstack([known, cand.W[None, :3]])
             if cand.value <= self.best_val * (1 + TIE):
                 self.best_val, self.best_W = min(self.best_val, cand.value), cand.W
 
