@@ -111,14 +111,14 @@ def test_smoothed_dual_derivatives_by_finite_differences(fingers, point_contact,
     for _ in range(5):
         w = np.concatenate([rng.normal(size=3), 0.3 * rng.normal(size=3)])
         grad, hess = np.empty(6), np.empty((6, 6))
-        val = dual._smooth_row(gr.G, gr.GtG, gr.mu, gr.f_max, gr.l1, w, eps, grad, hess)
+        val = dual._smooth_row(gr.G, gr.GtG, gr.mu, gr.f_max, gr.l1, w, eps, grad, hess, 0)
         g_fd, h_fd = np.empty(6), np.empty((6, 6))
         for j in range(6):
             dw = np.zeros(6)
             dw[j] = h
             gp, gm, hp, hm = np.empty(6), np.empty(6), np.empty((6, 6)), np.empty((6, 6))
-            vp = dual._smooth_row(gr.G, gr.GtG, gr.mu, gr.f_max, gr.l1, w + dw, eps, gp, hp)
-            vm = dual._smooth_row(gr.G, gr.GtG, gr.mu, gr.f_max, gr.l1, w - dw, eps, gm, hm)
+            vp = dual._smooth_row(gr.G, gr.GtG, gr.mu, gr.f_max, gr.l1, w + dw, eps, gp, hp, 0)
+            vm = dual._smooth_row(gr.G, gr.GtG, gr.mu, gr.f_max, gr.l1, w - dw, eps, gm, hm, 0)
             g_fd[j] = (vp - vm) / (2 * h)
             h_fd[:, j] = (gp - gm) / (2 * h)
         scale = np.abs(grad).max() + 1.0
@@ -330,3 +330,17 @@ def test_solve_with_held_rows_against_dense_solve():
     np.testing.assert_allclose(X, np.linalg.solve(J, B), rtol=1e-9, atol=1e-9)
     J[0, 3] = 0.0  # a zero row: singular, said so
     assert not kkt.solve_held_rows(J[:1], B[:1])[1][0]
+
+
+@pytest.mark.parametrize("l1", [False, True])
+def test_lam_block_alone_is_the_full_hessians(l1):
+    # a step over lam alone fills only the lam block of the Hessian: the same numbers
+    rng = np.random.default_rng(4)
+    gr = _rebuilt(random_grasp(rng, 4), l1)
+    for _ in range(5):
+        w = np.concatenate([rng.normal(size=3), 0.3 * rng.normal(size=3)])
+        full, lam = (np.empty(6), np.empty((6, 6))), (np.empty(6), np.empty((6, 6)))
+        v0 = dual._smooth_row(gr.G, gr.GtG, gr.mu, gr.f_max, gr.l1, w, 1e-3, *full, 0)
+        v3 = dual._smooth_row(gr.G, gr.GtG, gr.mu, gr.f_max, gr.l1, w, 1e-3, *lam, 3)
+        assert v0 == v3 and np.array_equal(full[0], lam[0])
+        assert np.array_equal(full[1][3:, 3:], lam[1][3:, 3:])

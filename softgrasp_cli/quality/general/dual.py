@@ -140,7 +140,7 @@ _MODES = {"lam": 0, "radial": 1, "sphere": 2}
 
 
 @kernel
-def _smooth_row(G, GtG, mu, f_max, l1, w, eps, grad, H):
+def _smooth_row(G, GtG, mu, f_max, l1, w, eps, grad, H, first):
     """H_eps at one dual point w (6,): returns the value and fills its gradient (6,) and
     Hessian (6, 6) (the value and gradient of `smooth`, one row).
 
@@ -152,7 +152,8 @@ def _smooth_row(G, GtG, mu, f_max, l1, w, eps, grad, H):
     triangle only; for l1 the first term and the coupling together as the weighted
     covariance of the ``jg`` (``sum th_i (jg_i - gbar)(jg_i - gbar)^T + th_0 gbar gbar^T``
     over ``eps``, ``th_0`` the share of the zero force): both sums of positive terms, where
-    their difference would cancel to rounding at small eps.
+    their difference would cancel to rounding at small eps. Only the block ``H[first:,
+    first:]`` is filled (``first`` 3: the lam block, all that a step over lam alone needs).
     """
     m = G.shape[0]
     C = np.empty((m, 4))
@@ -188,7 +189,7 @@ def _smooth_row(G, GtG, mu, f_max, l1, w, eps, grad, H):
     for j in range(6):
         grad[j] = 0.0
         for k in range(j, 6):
-            H[j, k] = 0.0
+            H[j, k] = 0.0 if j >= first else np.nan
     gz = np.empty(6)
     jg = np.empty((m, 6))
     for i in range(m):
@@ -198,17 +199,17 @@ def _smooth_row(G, GtG, mu, f_max, l1, w, eps, grad, H):
             grad[j] += th[i] * jg[i, j]
         a = 0.0 if l1 else th[i] * (1.0 - th[i]) / eps
         b = th[i] * mu / s[i]
-        for j in range(6):
+        for j in range(first, 6):
             for k in range(j, 6):
                 H[j, k] += f_max * (a * jg[i, j] * jg[i, k] + b * (GtG[i, j, k] - gz[j] * gz[k]))
     if l1:
         c = f_max / eps
         for i in range(m):
-            for j in range(6):
+            for j in range(first, 6):
                 dj = jg[i, j] - grad[j]
                 for k in range(j, 6):
                     H[j, k] += c * th[i] * dj * (jg[i, k] - grad[k])
-        for j in range(6):
+        for j in range(first, 6):
             for k in range(j, 6):
                 H[j, k] += c * th0 * grad[j] * grad[k]
     for j in range(6):
@@ -350,10 +351,11 @@ def _newton_rows(G, GtG, mu, f_max, l1, W, eps, mode, a, row_tol, moment_tol, ma
     trial = np.empty(6)
     gt = np.empty(6)
     Ht = np.empty((6, 6))
+    first = 3 if mode == 0 else 0  # over lam alone, only the lam block of the Hessian is used
     for k in range(K):
         if mode == 1:
             tangent_row(a[k], Bs[k])
-        val[k] = _smooth_row(G, GtG, mu, f_max, l1, W[k], eps, grad[k], H[k])
+        val[k] = _smooth_row(G, GtG, mu, f_max, l1, W[k], eps, grad[k], H[k], first)
     for it in range(max_iter):
         vmin = np.inf
         for k in range(K):
@@ -397,7 +399,7 @@ def _newton_rows(G, GtG, mu, f_max, l1, W, eps, mode, a, row_tol, moment_tol, ma
                     nu = np.sqrt(trial[0] ** 2 + trial[1] ** 2 + trial[2] ** 2)
                     for j in range(3):
                         trial[j] /= nu
-            vt = _smooth_row(G, GtG, mu, f_max, l1, trial, eps, gt, Ht)
+            vt = _smooth_row(G, GtG, mu, f_max, l1, trial, eps, gt, Ht, first)
             ok = vt <= val[k] - ARMIJO * dec[k] or (dec[k] <= FLAT_DECREMENT * abs(val[k])
                                                     and vt <= val[k] * (1 + FLAT_RISE))
             sd = nd[k] * scale[k]
