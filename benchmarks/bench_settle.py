@@ -1,6 +1,8 @@
 """Settled contact on random grasps of real and synthetic objects (docs/quality.md "Settled
-contact"): how many settle, twist out or fail to converge, how far the objects turn, and the
-cost per candidate settled against unsettled (medians of several runs of the same batch).
+contact"): how many settle, twist out (and why) or fail to converge, how far the objects turn,
+and the cost per candidate settled against unsettled (medians of several runs of the same
+batch): per grasp that settles, per twist out, and over the batch (every candidate, and the
+candidates that touch).
 
     python -m benchmarks.bench_settle [cup] [duck] [bottle] [--repeats N] [--limit N]
 """
@@ -23,6 +25,15 @@ from softgrasp_cli.input import InputError
 from softgrasp_cli.pipeline import prepare, prepare_scenes, score_candidate
 
 ROOT = Path(__file__).resolve().parents[1]
+
+#: Why a grasp twists out, from its reason's words (docs/quality.md "Settled contact").
+TRIGGERS = {"unstable": "saddle", "lets go": "lets_go", "lose contact": "contact_or_travel",
+            "grip": "squeeze", "turn": "rotation"}
+
+
+def trigger(reason: str) -> str:
+    """The kind of a ``would twist out`` reason."""
+    return next((kind for words, kind in TRIGGERS.items() if words in reason), "other")
 
 
 def _run(scene, candidates):
@@ -52,15 +63,17 @@ def case(name: str, job, repeats: int, limit: int | None) -> dict:
     ended = np.array([c in ("would_twist_out", "settle_not_converged") for c in code])
     rest = touched & ~ended
     codes = Counter(c for c, t in zip(code, touched) if t)
+    triggers = Counter(trigger(b.reason) for b, c in zip(settled, code) if c == "would_twist_out")
     twist, failed = codes.get("would_twist_out", 0), codes.get("settle_not_converged", 0)
     angles = np.degrees([b.settle_angle for b, r in zip(settled, rest) if r and b.settle_angle is not None])
     touching = int(touched.sum())
     row = dict(candidates=len(candidates), touching=touching, settled=touching - twist - failed,
-               twist_out=twist, not_converged=failed,
+               twist_out=twist, not_converged=failed, triggers=dict(sorted(triggers.items())),
                angle_deg_median=float(np.median(angles)) if len(angles) else None,
                angle_deg_max=float(angles.max()) if len(angles) else None,
                ms_off=1e3 * float(t_off.mean()), ms_on=1e3 * float(t_on.mean()),
                ratio_batch=float(t_on.sum() / t_off.sum()),
+               ratio_touching=float(t_on[touched].sum() / t_off[touched].sum()) if touched.any() else None,
                ratio_settled_median=float(np.median(t_on[rest] / t_off[rest])) if rest.any() else None,
                ratio_twist_out_median=float(np.median(t_on[ended] / t_off[ended])) if ended.any() else None)
     print(name, json.dumps(row), flush=True)

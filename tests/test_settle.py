@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 import trimesh
-from scipy.optimize import brentq
+from scipy.optimize import brentq, minimize
 from scipy.spatial.transform import Rotation
 
 from benchmarks import shapes
@@ -299,21 +299,26 @@ def rim_pads():
     return mesh, np.asarray(tm.center_mass), [outer, inner], [Press(pad, 0.0, 0.03)] * 2
 
 
+def quadrature_energy(patch):
+    """``(1/2) integral(u^2 dA)``: each piece fanned into triangles, u^2 integrated by the
+    edge-midpoint rule (exact for quadratics on a triangle): area/3 times the sum of u^2 at
+    the three midpoints."""
+    p, total = patch.pieces, 0.0
+    for poly, count, (a, b, c) in zip(p.polygons, p.counts, p.u[:, :3]):
+        v = poly[:count]
+        for j in range(1, count - 1):
+            tri = np.array([v[0], v[j], v[j + 1]])
+            (x1, y1), (x2, y2) = tri[1] - tri[0], tri[2] - tri[0]
+            area = 0.5 * abs(x1 * y2 - x2 * y1)
+            mids = (tri + np.roll(tri, -1, axis=0)) / 2.0
+            total += area / 3.0 * np.sum((a + b * mids[:, 0] + c * mids[:, 1]) ** 2)
+    return 0.5 * total
+
+
 def test_energy_matches_quadrature():
-    # each piece fanned into triangles, u^2 integrated by the edge-midpoint rule (exact for
-    # quadratics on a triangle): area/3 times the sum of u^2 at the three midpoints
     _, _, patches, _ = rim_pads()
     for patch in patches:
-        p, total = patch.pieces, 0.0
-        for poly, count, (a, b, c) in zip(p.polygons, p.counts, p.u[:, :3]):
-            v = poly[:count]
-            for j in range(1, count - 1):
-                tri = np.array([v[0], v[j], v[j + 1]])
-                (x1, y1), (x2, y2) = tri[1] - tri[0], tri[2] - tri[0]
-                area = 0.5 * abs(x1 * y2 - x2 * y1)
-                mids = (tri + np.roll(tri, -1, axis=0)) / 2.0
-                total += area / 3.0 * np.sum((a + b * mids[:, 0] + c * mids[:, 1]) ** 2)
-        assert settle_module.energy([patch]) == pytest.approx(0.5 * total, rel=1e-12)
+        assert settle_module.energy([patch]) == pytest.approx(quadrature_energy(patch), rel=1e-12)
 
 
 def test_energy_gradient_matches_differences():
@@ -349,3 +354,75 @@ def test_settled_rim_rests_in_a_valley_of_the_energy():
         curve = (settle_module.energy(world.moved(rest, d)[0].patches)
                  + settle_module.energy(world.moved(rest, -d)[0].patches) - 2.0 * e)
         assert curve > 0.0
+
+
+def test_pad_force_rates_match_differences():
+    # each pad's force rate by a world twist (the closed form the energy search cuts its
+    # steps by, to keep the squeeze and see a pad letting go) against central differences of
+    # fresh pressings, as placed and turned 0.3 degrees
+    mesh, center, patches, presses = rim_pads()
+    world = settle_module._World(mesh, tuple(patches), tuple(presses), center, 0.001, "depth", None, None)
+    state = settle_module._State(np.eye(3), np.zeros(3), world.patches)
+    for pose in (state, world.moved(state, np.array([1e-5, 0, 0, 0, 0.005, 0]))[0]):
+        rates = world.jacobian(pose)[1]
+        for i, h in enumerate([1e-7] * 3 + [1e-5] * 3):
+            d = np.zeros(6)
+            d[i] = h
+            forces = [np.array([p.volume for p in world.moved(pose, s * d)[0].patches]) for s in (1.0, -1.0)]
+            fd = (forces[0] - forces[1]) / (2 * h)
+            assert fd == pytest.approx(rates[:, i], rel=1e-4, abs=1e-6 * np.max(np.abs(rates)))
+
+
+def rim_cup_grasps():
+    """The rim cup and two pads 20 x 30 mm pressing towards its centre of mass from
+    opposite sides along random directions (benchmarks' antipodal grasps)."""
+    tm = shapes.cup(handle=False, edge=0.004)
+    center, pad = np.asarray(tm.center_mass), pads.rectangle(0.02, 0.03)
+    rng = np.random.default_rng(5)
+    axes = rng.normal(size=(3, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    return prepare_mesh(tm), center, pad, axes
+
+
+def energy_pressed_here(mesh, patches, center, pad, r, t):
+    """Contact energy (quadrature) with the object moved by ``X -> c + r (X - c) + t``, each
+    pad pressed afresh to the plane it was pressed to (depth mode); a pad the surface no
+    longer reaches holds none."""
+    total = 0.0
+    for placed in patches:
+        n, t1 = placed.frame[0], placed.frame[1]
+        plane = placed.touch + placed.depth  # n . X of the pressed plane, world
+        o = center + r.T @ (placed.origin - center - t)
+        touch = press_pad(mesh, o, r.T @ n, pad, 0.001, pad_axis=r.T @ t1)
+        if not touch.in_contact:
+            continue
+        depth = plane - n @ placed.origin - (touch.touch - (r.T @ n) @ o)
+        if depth > 0.0:
+            total += quadrature_energy(press_pad(mesh, o, r.T @ n, pad, depth, pad_axis=r.T @ t1))
+    return total
+
+
+@pytest.mark.parametrize("k, words", [(0, "out of the pads' grip"), (2, "lets go")])
+def test_twist_outs_agree_with_nelder_mead(k, words):
+    # The search says the object twists out. Nelder-Mead on the contact energy of fresh
+    # pressings (pressed and integrated here) over the motions two opposed pads' pressures
+    # resist (the closing translation, the turns about the pad plane's axes through c),
+    # from the pose as placed with the turn bounded by 30 degrees, finds the pads letting go
+    # of the object: the energy falls to under 1e-3 of the placed, no rest holds it.
+    mesh, center, pad, axes = rim_cup_grasps()
+    a = axes[k]
+    patches = [press_pad(mesh, center + 0.12 * s * a, -s * a, pad, 0.001) for s in (1.0, -1.0)]
+    settled = settle(mesh, patches, [Press(pad)] * 2, center, h_max=0.001)
+    assert settled.twists_out and words in settled.failure
+    n, t1, t2 = patches[0].frame
+    e0 = energy_pressed_here(mesh, patches, center, pad, np.eye(3), np.zeros(3))
+
+    def energy(x):  # x: travel in h_max; turns of h_max over 50 mm
+        turn = Rotation.from_rotvec(0.001 / 0.05 * (x[1] * t1 + x[2] * t2))
+        if turn.magnitude() > math.radians(30):
+            return 2.0
+        return energy_pressed_here(mesh, patches, center, pad, turn.as_matrix(), 0.001 * x[0] * n) / e0
+
+    best = minimize(energy, np.zeros(3), method="Nelder-Mead",
+                    options=dict(maxfev=150, initial_simplex=np.vstack([np.zeros(3), 0.5 * np.eye(3)])))
+    assert best.fun < 1e-3

@@ -12,8 +12,9 @@ the pad plane) that those pressures resist; sliding in a pad plane, turning abou
 (and turning a sphere about its centre) are held by friction and stay zero. In depth mode
 the search first goes down the Winkler layer's energy ``E = sum (1/2) integral(u^2 dA)`` (per
 unit stiffness) to its local minimum, Newton with a line search on ``E`` (``_descend``), then
-balances the normal pressures exactly; force mode, where the pads move to keep their forces
-and ``E`` is no potential of the wrench, goes straight to the balance. The balance: damped
+balances the normal pressures exactly (a balance that creeps hands back to the energy, once,
+down to its minimum); force mode, where the pads move to keep their forces and ``E`` is no
+potential of the wrench, goes straight to the balance. The balance: damped
 Newton steps (Levenberg-Marquardt in a trust region on how far the pads' corners move) on a
 Jacobian in closed form from the patch moments: a small motion changes the displacement ``u``
 by an affine function on every contact piece, and the contact region's edge moves only where
@@ -71,7 +72,16 @@ ARMIJO = 1e-4
 ROUNDING = 1e-10
 
 #: A step of the energy search may keep no less than this fraction of the squeeze.
-HOLD = 0.5
+HOLD = 0.25
+
+#: A step of the energy search that a pad letting go (or the rotation bound) cuts below this
+#: fraction of h_max of pad-corner travel ends it as a twist out: the object sits where the
+#: pad leaves it, the energy still falling that way.
+KINK = 0.05
+
+#: Where the first touch may move to in a step: the faces where ``u`` came within twice the
+#: step's pad-corner travel and this fraction of h_max of its largest.
+NEAR = 0.05
 
 #: A pad's pressed plane is where depth mode keeps it when within this fraction of h_max;
 #: beyond, it is pressed again to the plane (the forces then differ by under 1e-12).
@@ -200,7 +210,7 @@ def settle(mesh: PreparedMesh, patches, presses, center, *, h_max: float, press:
         if isinstance(state, Settled):
             return state
         w = world.wrench(state)[0]
-    damping, balance, reach, history, stuck = 0.0, None, h_max, [], None
+    damping, balance, reach, history, stuck, resumed = 0.0, None, h_max, [], None, press != "depth"
     for iteration in range(start, start + ITERATIONS + 1):
         model = world.model(state, balance)
         balance = model.range  # what the pressures resist as placed, they must balance
@@ -210,8 +220,18 @@ def settle(mesh: PreparedMesh, patches, presses, center, *, h_max: float, press:
             # began but no longer resist here (its stiffness fell below RANGE): friction's, as
             # for the motions never resisted
             res = float(np.max(np.abs(world.model(state).range.T @ w)))
-            if res > tolerances.SETTLE_RESIDUAL:
+            if res > tolerances.SETTLE_RESIDUAL and resumed:
                 return world.result(state, *stuck)
+            if res > tolerances.SETTLE_RESIDUAL:
+                # the balance creeps along a motion the pressures barely resist: the energy
+                # decides where the object goes from here, on down to its minimum (then
+                # balanced once more) or out of the grip
+                state, resumed = _descend(world, state, to_minimum=True)[0], True
+                if isinstance(state, Settled):
+                    return state
+                w = world.wrench(state)[0]
+                damping, balance, reach, history, stuck = 0.0, None, h_max, [], None
+                continue
         if res <= tolerances.SETTLE_RESIDUAL:
             # a grasp balanced as placed keeps its record (docs/quality.md); one that moved
             # must rest stably
@@ -272,41 +292,53 @@ def settle(mesh: PreparedMesh, patches, presses, center, *, h_max: float, press:
 def energy(patches) -> float:
     """The Winkler layer's stored energy over its stiffness, ``sum (1/2) integral(u^2 dA)``
     (m^4), closed form on each piece from its second area moments (``u`` is affine there)."""
-    total = 0.0
-    for patch in patches:
-        p = patch.pieces
-        a, b, c = p.u[:, 0], p.u[:, 1], p.u[:, 2]
-        area, sx, sy, sxx, sxy, syy = integrate.moments(p.polygons, p.counts).T
-        total += 0.5 * float(np.sum(a * a * area + 2.0 * a * (b * sx + c * sy)
-                                    + b * b * sxx + 2.0 * b * c * sxy + c * c * syy))
-    return total
+    return sum(_energy(p.pieces.u, _moments(p)) for p in patches)
 
 
-def _descend(world: "_World", state: "_State") -> tuple["_State | Settled", int]:
+def _energy(u, moments) -> float:
+    """``(1/2) integral(u^2 dA)`` over pieces with ``u = a + b x + c y`` and moments (6, N)."""
+    a, b, c = u[:, 0], u[:, 1], u[:, 2]
+    area, sx, sy, sxx, sxy, syy = moments
+    return 0.5 * float(np.sum(a * a * area + 2.0 * a * (b * sx + c * sy)
+                              + b * b * sxx + 2.0 * b * c * sxy + c * c * syy))
+
+
+def _moments(patch: Patch) -> np.ndarray:
+    """(6, N) area moments ``[A, Sx, Sy, Sxx, Sxy, Syy]`` of a patch's pieces."""
+    p = patch.pieces
+    return integrate.moments(p.polygons, p.counts).T
+
+
+def _descend(world: "_World", state: "_State", to_minimum: bool = False) -> tuple["_State | Settled", int]:
     """Depth mode, the search's first stage: down the layer's energy ``E`` to its local
-    minimum along the unknowns the normal pressures resist as placed.
+    minimum along the unknowns the normal pressures resist where it starts.
 
     The pads' planes stay, so ``-grad E`` is the pressure wrench on the object, its normal
     part and, where the surface slopes under a pad, a tangential part of the order of the
     slope (friction's, which the balance of ``settle`` leaves out); a stable rest is a local
     minimum. Newton steps (the Hessian taken as minus the symmetric part of the normal
-    wrench's Jacobian, made positive definite) of at most ``h_max`` of pad-corner travel,
-    halved until ``E`` falls by Armijo's rule with half the squeeze held: ``E`` falls at every
-    step, so the search cannot cycle or creep back. It hands over to the balance once a whole
-    Newton step (within the travel) lowers ``E``: the rest is then near. Returns the state
-    reached (and the steps taken), or the record of a twist out: ``E`` falling on towards zero with the contact
-    letting go, the rotation bound or a pad's travel in the way.
+    wrench's Jacobian, made positive definite) of at most ``h_max`` of pad-corner travel, cut
+    to where the pads' forces to first order keep ``HOLD`` of the squeeze and every pad, then
+    halved until ``E`` falls by Armijo's rule with ``HOLD`` of the squeeze held: ``E`` falls
+    at every step, so the search cannot cycle or creep back. It hands over to the balance
+    once a whole Newton step (within the travel) lowers ``E``, the rest then being near, or
+    with ``to_minimum`` once ``E``'s gradient along the unknowns is down to the residual
+    tolerance. Returns the state reached (and the steps taken), or the record of a twist out:
+    ``E`` falling on towards zero with the contact letting go (the squeeze below
+    ``LETTING_GO``, or a pad's force vanishing within ``KINK`` of travel), the rotation bound
+    or a pad's travel in the way.
     """
     twists = world.scale[:, None] * world.basis
     whiten = np.linalg.qr(world.corner_arms @ twists, mode="r")
     to_twist = twists @ np.linalg.inv(whiten)  # unit corner motion -> world twist
-    squeeze0 = sum(p.volume for p in state.patches)
-    e = energy(state.patches)
+    squeeze0 = sum(p.volume for p in world.patches)  # as placed
+    e = world.energy(state.patches)
     keep, floor, res = None, 0.0, np.inf
     for iteration in range(ITERATIONS + 1):
         squeeze = sum(p.volume for p in state.patches)
         grad = to_twist.T @ energy_gradient(world, state)  # dE / dz, z in corner travel (m)
-        jac, grow = world.jacobian(state)
+        jac, rates = world.jacobian(state)
+        grow = rates.sum(axis=0)
         hess = -to_twist.T @ (0.5 * (jac + jac.T)) @ to_twist
         if keep is None:  # the motions the normal pressures resist as placed (as _World.model)
             w = world.wrench(state)[0]
@@ -325,11 +357,28 @@ def _descend(world: "_World", state: "_State") -> tuple["_State | Settled", int]
         twist = to_twist @ (keep @ step)
         reach = float(np.max(np.abs(world.corner_arms @ twist)))
         scale = min(1.0, world.h_max / reach) if reach > 0.0 else 1.0  # the pads' travel per step
+        # the step is cut to where the pads' forces, to first order (their closed-form rates),
+        # still hold HOLD of the squeeze and every pad: trials then seldom fail, and a pad
+        # whose force would vanish within KINK of travel is letting go
+        forces, rate = np.array([p.volume for p in state.patches]), rates @ twist
+        lets_go = forces / np.maximum(-rate, tolerances.TINY * squeeze)
+        keeping = (1.0 - HOLD) * squeeze / max(-float(rate.sum()), tolerances.TINY * squeeze)
+        scale = min(scale, float(lets_go.min()), keeping)
+        if scale * reach < KINK * world.h_max and scale == lets_go.min():
+            k = int(np.argmin(lets_go))
+            return world.result(state, res, iteration, (
+                f"finger {k + 1} lets go: its force would vanish within {scale * reach:.3g} m of pad travel "
+                f"while the contact energy falls on ({np.degrees(rotation_angle(state.rotation)):.3g} degrees after "
+                f"{iteration} steps)"), twists_out=True), iteration
         slope, failure = float(g @ step), None
         for _ in range(LINE_SEARCH):
             trial, failure = world.moved(state, scale * twist)
+            if trial is None and scale * reach < KINK * world.h_max:
+                # a pad lets go (or the object reaches the rotation bound) right here, the
+                # energy falling on: no rest on this side
+                return world.result(state, res, iteration, failure, twists_out=True), iteration
             if trial is not None:
-                trial_e = energy(trial.patches)
+                trial_e = world.energy(trial.patches)
                 # a step that lets go of the object is no way to rest it: shorter steps
                 # follow the valley of E it lies in
                 if (trial_e <= e + ARMIJO * scale * slope
@@ -343,7 +392,7 @@ def _descend(world: "_World", state: "_State") -> tuple["_State | Settled", int]
                 return world.result(state, res, iteration, failure, twists_out=True), iteration
             return state, iteration
         state, e = trial, trial_e
-        if scale == 1.0:  # a whole Newton step taken: the rest is near, the balance's to finish
+        if scale == 1.0 and not to_minimum:  # a whole Newton step: the rest is near, the balance's to finish
             return state, iteration + 1
         held = sum(p.volume for p in state.patches) / squeeze0
         if held < LETTING_GO:  # E falls towards zero as the contact vanishes: no rest nearby
@@ -360,8 +409,8 @@ def _curvature(world: "_World", state: "_State") -> float:
     twists = world.scale[:, None] * world.basis
     to_twist = twists @ np.linalg.inv(np.linalg.qr(world.corner_arms @ twists, mode="r"))
     w, squeeze = world.wrench(state)
-    jac, grow = world.jacobian(state)
-    unit = ((jac * world.scale[:, None] - np.outer(w, grow)) / squeeze) @ to_twist
+    jac, rates = world.jacobian(state)
+    unit = ((jac * world.scale[:, None] - np.outer(w, rates.sum(axis=0))) / squeeze) @ to_twist
     _, sigma, vt = np.linalg.svd(unit, full_matrices=False)
     keep = vt[sigma * world.h_max >= RANGE].T
     if keep.shape[1] == 0:
@@ -378,11 +427,10 @@ def energy_gradient(world: "_World", state: "_State") -> np.ndarray:
     c = world.center + state.translation
     out = np.zeros(6)
     for k, patch in enumerate(state.patches):
-        n, t1, t2 = world.frames[k]
-        (g0, gx, gy), *_ = _first_order(patch, n, t1, t2, world.origins[k], _plane(patch), c)
+        ((g0, gx, gy), *_), moments = world.local(k, patch, c)
         p = patch.pieces
         a, b, cc = p.u[:, 0], p.u[:, 1], p.u[:, 2]
-        area, sx, sy, sxx, sxy, syy = integrate.moments(p.polygons, p.counts).T
+        area, sx, sy, sxx, sxy, syy = moments
         out -= ((a * area + b * sx + cc * sy) @ g0 + (a * sx + b * sxx + cc * sxy) @ gx
                 + (a * sy + b * sxy + cc * syy) @ gy)
     return out
@@ -439,6 +487,28 @@ class _World:
         self.corner_arms = np.concatenate([
             np.hstack([np.broadcast_to(f[0], (4, 3)), np.cross(xyz - center, f[0])])
             for f, xyz in zip(self.frames, corners)])
+        # each patch's moments and first-order terms, once: several stages ask at a state
+        self._memo, self._jacobian = {}, (None, None)
+
+    def moments(self, patch: Patch) -> np.ndarray:
+        """(6, N) ``_moments`` of a patch, once per patch."""
+        hit = self._memo.get(id(patch))
+        if hit is None or hit[0] is not patch:
+            hit = self._memo[id(patch)] = [patch, _moments(patch), None, None]
+        return hit[1]
+
+    def local(self, k: int, patch: Patch, c) -> tuple:
+        """``_first_order`` of pad ``k``'s patch about ``c``, and the patch's moments."""
+        moments = self.moments(patch)
+        hit = self._memo[id(patch)]
+        if hit[2] is None or not np.array_equal(hit[2], c):
+            n, t1, t2 = self.frames[k]
+            hit[2:] = [np.array(c), _first_order(patch, n, t1, t2, self.origins[k], _plane(patch), c, moments)]
+        return hit[3], moments
+
+    def energy(self, patches) -> float:
+        """``energy`` of a state's patches."""
+        return sum(_energy(p.pieces.u, self.moments(p)) for p in patches)
 
     def _corners(self, patches):
         """(4, 3) per pad: the corners of its bounds, world."""
@@ -473,7 +543,8 @@ class _World:
         where the pressures resist a motion."""
         w, squeeze = self.wrench(state)
         twists = self.scale[:, None] * self.basis  # the unknowns as twists (dt, d omega)
-        jac, grow = self.jacobian(state)
+        jac, rates = self.jacobian(state)
+        grow = rates.sum(axis=0)
         # the residual is the wrench over the squeeze, which moves too
         a = ((jac * self.scale[:, None] - np.outer(w, grow)) / squeeze) @ twists
         corners = self.corner_arms @ twists
@@ -489,14 +560,17 @@ class _World:
 
     def jacobian(self, state: _State) -> tuple[np.ndarray, np.ndarray]:
         """(6, 6) derivative of the world wrench (per unit stiffness) by a world twist
-        ``(dt, d omega)`` about the moved centre of mass, and (6,) that of the squeeze."""
+        ``(dt, d omega)`` about the moved centre of mass, and (m, 6) those of the pads'
+        forces (their sum: the squeeze's)."""
+        if self._jacobian[0] is state:  # the stages ask again at the state they end on
+            return self._jacobian[1]
         c = self.center + state.translation
         jac = np.zeros((6, 6))
-        net, squeeze = np.zeros(3), np.zeros(6)
+        net, rates = np.zeros(3), np.zeros((len(state.patches), 6))
         for k, patch in enumerate(state.patches):
             n, t1, t2 = self.frames[k]
             o = self.origins[k]
-            (g0, gx, gy), i0, ix, iy, mom = _first_order(patch, n, t1, t2, o, _plane(patch), c)
+            ((g0, gx, gy), i0, ix, iy, mom), _ = self.local(k, patch, c)
             if self.follows[k]:
                 if patch.depth < self.h_max:
                     shift = -i0 / mom[0]  # the pad follows to keep its force
@@ -508,9 +582,10 @@ class _World:
             jac[3:] += (np.outer(np.cross(o - c, n), i0) + np.outer(np.cross(t1, n), ix)
                         + np.outer(np.cross(t2, n), iy))
             net += patch.volume * n
-            squeeze += i0
+            rates[k] = i0
         jac[3:, :3] += _hat(net)  # the moment's centre moves with the object
-        return jac, squeeze
+        self._jacobian = (state, (jac, rates))
+        return jac, rates
 
     def moved(self, state: _State, step) -> tuple[_State | None, str | None]:
         """The state after a world twist ``step``, or None and why it is out of reach."""
@@ -520,16 +595,17 @@ class _World:
         if angle > tolerances.SETTLE_ROTATION:
             return None, (f"the object would turn by {np.degrees(angle):.3g} degrees (more than "
                           f"{np.degrees(tolerances.SETTLE_ROTATION):.3g})")
-        out = []
+        out, reach = [], float(np.max(np.abs(self.corner_arms @ step)))
         for k, patch in enumerate(state.patches):
-            pressed = self._press(k, r, t, patch)
+            pressed = self._press(k, r, t, patch, reach)
             if pressed is None:
                 return None, f"finger {k + 1} would lose contact or close beyond its travel"
             out.append(pressed)
         return _State(r, t, tuple(out)), None
 
-    def _press(self, k, r, t, previous: Patch) -> Patch | None:
-        """Pad ``k`` pressed against the object moved by ``(r, t)``, object frame."""
+    def _press(self, k, r, t, previous: Patch, reach: float) -> Patch | None:
+        """Pad ``k`` pressed against the object moved by ``(r, t)``, object frame, a step
+        that moves the pads' corners by at most ``reach`` (m) from ``previous``."""
         n, t1, _ = self.frames[k]
         o = self.center + r.T @ (self.origins[k] - self.center - t)
         normal, axis = r.T @ n, r.T @ t1
@@ -540,9 +616,11 @@ class _World:
                               stiffness=self.stiffness, f_max=self.f_max, **kw)
             return patch if patch.in_contact else None
         plane = self.planes[k]
-        # the first touch at the new pose, on the faces the pad pressed last (press_pad finds
-        # the true one; where it lies elsewhere, the pad is pressed again below)
-        seen = placement.project(self.mesh, previous.faces, o, pad_frame(normal, axis))
+        # the first touch at the new pose, on the faces the pad pressed last where they came
+        # near its deepest (press_pad finds the true one; where it lies elsewhere, the pad is
+        # pressed again below)
+        seen = placement.project(self.mesh, _near_deepest(previous, 2.0 * reach + NEAR * self.h_max), o,
+                                 pad_frame(normal, axis))
         guess = placement.first_touch(seen, limits.pad, -np.inf if limits.start is None else limits.start)
         depth = plane - guess if guess is not None else self.h_max
         patch = press_pad(self.mesh, o, normal, limits.pad, depth if depth > 0.0 else self.h_max, **kw)
@@ -563,7 +641,7 @@ class _World:
                        failure, twists_out)
 
 
-def _first_order(patch: Patch, n, t1, t2, o, plane, c):
+def _first_order(patch: Patch, n, t1, t2, o, plane, c, moments):
     """Derivatives (6-vectors, by a world twist ``(dt, d omega)`` about ``c``) of
     ``integral(u)``, ``integral(x u)`` and ``integral(y u)`` over a patch, the pieces'
     ``(G0, Gx, Gy)`` (``du = -(G0 + Gx x + Gy y) . twist``) and the patch's area moments
@@ -575,15 +653,18 @@ def _first_order(patch: Patch, n, t1, t2, o, plane, c):
     """
     p = patch.pieces
     a, b, cc = p.u[:, 0], p.u[:, 1], p.u[:, 2]
-    m = n + b[:, None] * t1 + cc[:, None] * t2
-    e0 = (o - c) + (plane - a)[:, None] * n
-    e1 = t1 - b[:, None] * n
-    e2 = t2 - cc[:, None] * n
-    zero = np.zeros_like(m)
-    g0 = np.hstack([m, np.cross(e0, m)])
-    gx = np.hstack([zero, np.cross(e1, m)])
-    gy = np.hstack([zero, np.cross(e2, m)])
-    area, sx, sy, sxx, sxy, syy = integrate.moments(p.polygons, p.counts).T
+    # expanded over fixed 6-vectors (no cross product per piece), with r = o - c:
+    # G0 = (n, r x n) + b (t1, r x t1) + c (t2, r x t2) + (plane - a)(b (0, n x t1) + c (0, n x t2)),
+    # Gx = (0, (t1 - b n) x m), Gy = (0, (t2 - c n) x m)
+    frame = np.array([n, t1, t2])
+    basis = np.zeros((6, 6))
+    basis[:3, :3], basis[:3, 3:] = frame, np.cross(o - c, frame)
+    basis[3:, 3:] = np.cross(frame[[0, 0, 1]], frame[[1, 2, 2]])
+    ones, nil, depth = np.ones_like(a), np.zeros_like(a), plane - a
+    g0 = np.stack([ones, b, cc, depth * b, depth * cc, nil], axis=1) @ basis
+    gx = np.stack([nil, nil, nil, -(1.0 + b * b), -b * cc, cc], axis=1) @ basis
+    gy = np.stack([nil, nil, nil, -b * cc, -(1.0 + cc * cc), -b], axis=1) @ basis
+    area, sx, sy, sxx, sxy, syy = moments
     i0 = -(area @ g0 + sx @ gx + sy @ gy)
     ix = -(sx @ g0 + sxx @ gx + sxy @ gy)
     iy = -(sy @ g0 + sxy @ gx + syy @ gy)
@@ -593,6 +674,15 @@ def _first_order(patch: Patch, n, t1, t2, o, plane, c):
 def _plane(patch: Patch) -> float:
     """Pad-coordinate depth of a patch's pressed plane."""
     return patch.touch - patch.frame[0] @ patch.origin + patch.depth
+
+
+def _near_deepest(patch: Patch, margin: float) -> np.ndarray:
+    """Sorted faces of a patch where ``u`` comes within ``margin`` (m) of its largest."""
+    p = patch.pieces
+    live = np.arange(p.polygons.shape[1])[None, :] < p.counts[:, None]
+    u = p.u[:, 0:1] + p.u[:, 1:2] * p.polygons[..., 0] + p.u[:, 2:3] * p.polygons[..., 1]
+    top = np.max(np.where(live, u, -np.inf), axis=1)
+    return np.unique(p.faces[top >= top.max() - margin])
 
 
 def _deepest(patch: Patch) -> tuple[int, float, float]:
