@@ -64,11 +64,22 @@ def antipodal_grasps(centre, n: int, seed: int = 5, reach: float = 0.12):
     return [((centre + reach * a, -a), (centre - reach * a, a)) for a in axes]
 
 
-def multi_grasps(fingers: int, n: int, seed: int = 5, reach: float = 0.06):
+def multi_grasps(fingers: int, n: int, seed: int = 5, reach: float = 0.06, placement: str = "regular"):
     """Pads pressing towards the origin: three at 120 deg in a random plane, or four at the
-    corners of a randomly turned regular tetrahedron."""
+    corners of a randomly turned regular tetrahedron (the hardest for the general solver:
+    a dozen minima of nearly one value); ``placement="random"``: each grasp's pads along
+    random directions no two within 60 deg of each other."""
     from scipy.spatial.transform import Rotation
 
+    if placement == "random":
+        rng = np.random.default_rng(seed)
+        grasps = []
+        while len(grasps) < n:
+            a = rng.normal(size=(fingers, 3))
+            a /= np.linalg.norm(a, axis=1, keepdims=True)
+            if np.max(a @ a.T - 2 * np.eye(fingers)) < 0.5:
+                grasps.append([(reach * d, -d) for d in a])
+        return grasps
     if fingers == 3:
         t = 2 * np.pi * np.arange(3) / 3
         base = np.column_stack([np.cos(t), np.sin(t), np.zeros(3)])
@@ -202,6 +213,12 @@ def main(argv=None) -> dict:
         row.update(engine(contact_job(sphere_path, grasps, 0.5), repeats))
         result[f"sphere-20k, {fingers} fingers"] = row
         print(f"{fingers} fingers: {row}", file=sys.stderr)
+    # planner-like: four pads along random directions (not the symmetric worst case)
+    grasps = multi_grasps(4, 60 // scale, placement="random")
+    row = q_alone(sphere, grasps[:12], 5 * repeats)
+    row.update(engine(contact_job(sphere_path, grasps, 0.5), repeats))
+    result["sphere-20k, 4 fingers, random directions"] = row
+    print(f"4 fingers, random directions: {row}", file=sys.stderr)
 
     result = {"date": time.strftime("%Y-%m-%d"), "commit": _commit(), "repeats": repeats, "targets": TARGETS,
               "machine": {"cpu_count": os.cpu_count(), "processor": _cpu_name(), "python": platform.python_version(),

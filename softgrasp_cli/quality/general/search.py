@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...compiled import kernel
 from ...tolerances import ZERO_FORCE
 from ..hull import fibonacci_sphere
 from .dual import newton, valid_points
@@ -114,14 +115,8 @@ class Search:
             # rows near a known minimum or a row picked before (a lower one) are not polished
             near = (U @ np.array([o.W[:3] for o in self.optima]).reshape(-1, 3).T > np.cos(SAME_DIRECTION)).any(axis=1)
             close = U @ U.T > np.cos(SAME_DIRECTION)
-            picked = []
-            for k in np.argsort(ex, kind="stable"):
-                if ex[k] > ex.min() * (1 + MINIMA_SPAN):
-                    break
-                if near[k] or close[k, picked].any():
-                    continue
-                picked.append(k)
-            found = [c for c in polish(gr, W[picked], eps) if c is not None] if picked else []
+            picked = _distinct_lowest(ex, near, close, MINIMA_SPAN)
+            found = [c for c in polish(gr, W[picked], eps) if c is not None] if len(picked) else []
             if found:
                 break
         known = np.array([o.W[:3] for o in self.optima]).reshape(-1, 3)
@@ -158,6 +153,30 @@ def minimise(gr):
         S.local(W0[[k]])
     S.coarse = W0
     return S
+
+
+@kernel
+def _distinct_lowest(ex, near, close, span):
+    """Rows by rising ``ex`` (stable order) within ``span`` of its minimum, skipping those
+    ``near`` a known minimum and those ``close`` to a row taken before: their indices."""
+    order = np.argsort(ex, kind="mergesort")
+    top = ex.min() * (1.0 + span)
+    picked = np.empty(len(ex), dtype=np.int64)
+    n = 0
+    for k in order:
+        if ex[k] > top:
+            break
+        if near[k]:
+            continue
+        clash = False
+        for j in range(n):
+            if close[k, picked[j]]:
+                clash = True
+                break
+        if not clash:
+            picked[n] = k
+            n += 1
+    return picked[:n]
 
 
 def valley(gr, S, charts):
