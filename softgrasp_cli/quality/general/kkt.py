@@ -24,10 +24,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.special import expit
 
 from ...compiled import kernel
-from .dual import smooth, solve_lu
+from .dual import solve_lu
 from .grasp import AT_BOUND, FREE, IDLE, TINY, exact_value
 
 #: Smoothing levels at which the exact structure is read off, tried in turn.
@@ -365,38 +364,67 @@ def _conditions_row(G, GtG, pin_w, mu, f_max, l1, kind, stick, mode, X, fx, R, J
         J[6, 6] = 1.0
 
 
-def classify(gr, W, eps):
-    """Finger states read off smoothed optima W (K, 6): kind, stick (K, m), f_n (K, m), w (K, m, 3)."""
-    K = len(W)
-    C = (W @ gr.Gt).reshape(K, gr.m, 4)
-    cn, z = C[..., 0], C[..., 1:]
-    nzr = np.sqrt((z * z).sum(2))
-    s = np.sqrt(nzr**2 + eps * eps)
-    g = cn + gr.mu * s
-    stick = nzr < BAND * eps
-    if gr.l1:
-        gmax = g.max(axis=1, keepdims=True)
-        top = np.maximum(gmax, 0.0)
-        ex = np.exp((g - top) / eps)
-        th = ex / (np.exp(-top / eps) + ex.sum(axis=1, keepdims=True))
-        kind = np.where(g > gmax - BAND * eps, FREE, IDLE)
-    else:
-        th = expit(g / eps)
-        kind = np.where(np.abs(g) < BAND * eps, FREE, np.where(g > 0, AT_BOUND, IDLE))
-    fn = gr.f_max * th
-    return kind, stick, fn, (gr.mu * fn / s)[..., None] * z
-
-
-def unknowns(gr, kind, stick, head, t, fn, w):
-    """X (K, n) from the dual part ``head`` (K, 7) = (u, lam, kappa), t (K,), normal forces
-    and friction vectors of the fingers."""
-    K, m = len(head), gr.m
-    X = np.zeros((K, layout(m)))
-    X[:, :7] = head
-    X[:, 7] = t if gr.l1 else 0.0
-    X[:, 8 : 8 + m] = fn / gr.f_max if gr.l1 else fn
-    X[:, 8 + m :] = w.reshape(K, 3 * m)
-    return hold(gr, kind, stick, X)
+@kernel
+def _start_rows(G, pin_w, mu, f_max, l1, W, eps, dirs):
+    """The exact conditions' first unknowns read off smoothed optima W (K, 6): the finger
+    states (a finger whose |g| (or |z|) is below BAND eps is "in between" (or "sticking");
+    ``kind``, ``stick`` (K, m)), the smoothed finger forces, ``kappa`` the smoothed net
+    force along ``dirs`` (K, 3) and ``t`` the largest exact g; returns kind, stick and X
+    (K, n), held unknowns set."""
+    K, m = W.shape[0], G.shape[0]
+    n = 8 + 4 * m
+    kind = np.zeros((K, m), dtype=np.int64)
+    stick = np.zeros((K, m), dtype=np.bool_)
+    X = np.zeros((K, n))
+    C = np.empty((m, 4))
+    s = np.empty(m)
+    g = np.empty(m)
+    th = np.empty(m)
+    for k in range(K):
+        t = -np.inf
+        for i in range(m):
+            for r in range(4):
+                acc = 0.0
+                for j in range(6):
+                    acc += G[i, r, j] * W[k, j]
+                C[i, r] = acc
+            nzr = np.sqrt(C[i, 1] ** 2 + C[i, 2] ** 2 + C[i, 3] ** 2)
+            s[i] = np.sqrt(nzr * nzr + eps * eps)
+            g[i] = C[i, 0] + mu * s[i]
+            stick[k, i] = nzr < BAND * eps
+            t = max(t, C[i, 0] + mu * nzr)
+        if l1:
+            gmax = g.max()
+            top = max(gmax, 0.0)
+            den = np.exp(-top / eps)
+            for i in range(m):
+                th[i] = np.exp((g[i] - top) / eps)
+                den += th[i]
+            for i in range(m):
+                th[i] /= den
+                kind[k, i] = FREE if g[i] > gmax - BAND * eps else IDLE
+        else:
+            for i in range(m):
+                x = g[i] / eps
+                th[i] = 1.0 / (1.0 + np.exp(-x)) if x >= 0.0 else np.exp(x) / (1.0 + np.exp(x))
+                kind[k, i] = FREE if abs(g[i]) < BAND * eps else (AT_BOUND if g[i] > 0 else IDLE)
+        kappa = 0.0
+        for i in range(m):
+            fn = f_max * th[i]
+            X[k, 8 + i] = fn / f_max if l1 else fn
+            for c in range(3):
+                X[k, 8 + m + 3 * i + c] = mu * fn / s[i] * C[i, 1 + c]
+            for j in range(3):  # the smoothed net force, along dirs
+                f = fn * G[i, 0, j]
+                for c in range(3):
+                    f += mu * fn / s[i] * C[i, 1 + c] * G[i, 1 + c, j]
+                kappa += f * dirs[k, j]
+        for j in range(6):
+            X[k, j] = W[k, j]
+        X[k, 6] = kappa
+        X[k, 7] = t if l1 else 0.0
+        _hold_row(pin_w, f_max, l1, kind[k], stick[k], X[k])
+    return kind, stick, X
 
 
 @dataclass(frozen=True, slots=True)
@@ -445,13 +473,10 @@ def polish(gr, W, eps, mode="sphere", a=None, max_changes=MAX_CHANGES):
     """
     K = len(W)
     out = [None] * K
-    kind, stick, fn, w = classify(gr, W, eps)
-    _, grad = smooth(gr, W, eps)
-    kappa = (grad[:, :3] * (W[:, :3] if mode == "sphere" else a)).sum(1)
-    C = (W @ gr.Gt).reshape(K, gr.m, 4)
-    t = (C[..., 0] + gr.mu * np.sqrt((C[..., 1:] ** 2).sum(2))).max(axis=1)
-    X = unknowns(gr, kind, stick, np.concatenate([W, kappa[:, None]], axis=1), t, fn, w)
-    kd, sk, fx = _rows(kind, stick, mode, a, K)
+    W = np.ascontiguousarray(W, dtype=float)
+    dirs = np.ascontiguousarray(W[:, :3] if mode == "sphere" else a, dtype=float)
+    kd, sk, X = _start_rows(gr.G, gr.pin_w, gr.mu, gr.f_max, gr.l1, W, float(eps), dirs)
+    _, _, fx = _rows(kd, sk, mode, a, K)
     n = X.shape[1]
     J, wr, fns = np.zeros((K, n, n)), np.zeros((K, 6)), np.zeros((K, gr.m))
     done = _polish_rows(gr.G, gr.GtG, gr.pin_w, gr.mu, gr.f_max, gr.l1, kd, sk, _MODES[mode], X, fx,
