@@ -274,3 +274,23 @@ def test_a_reader_that_leaves_is_exit_141_and_no_internal_error(batch):
         proc.kill()
         proc.wait(timeout=30)
     assert proc.returncode == 128 + signal.SIGPIPE and stderr == b""
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # Python's own report of the drop
+def test_a_signal_that_python_dropped_in_a_ctypes_callback_is_raised_by_check():
+    # numba compiling a kernel calls back into Python through ctypes (llvmlite); a signal
+    # handler's exception raised there is printed and dropped by Python itself
+    import ctypes
+
+    from softgrasp_cli.cli import interrupts
+
+    def body():
+        signal.raise_signal(signal.SIGTERM)
+        sum(range(10))  # bytecodes after the signal: its handler runs here, in the callback
+
+    callback = ctypes.CFUNCTYPE(None)(body)
+    with interrupts.raised_as_interrupts():
+        callback()  # no exception comes out: Python dropped it
+        with pytest.raises(interrupts.Terminated):
+            interrupts.check()
+    interrupts.check()  # the command's end clears what it received

@@ -19,6 +19,7 @@ import click
 from .. import __version__
 from ..errors import SoftgraspError, WorkerLost
 from ..output import writers
+from .interrupts import Terminated, raised_as_interrupts
 from .options import ConditionMet
 from .render import render
 from .score import score
@@ -26,11 +27,6 @@ from .summary import summary
 from .simulate import simulate
 from .sweep import sweep
 from .validate import schema, validate
-
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised in the main thread so that the run unwinds as on Ctrl-C: a whole-file
-    output's temporary file is removed, the workers are stopped."""
 
 
 #: The exit status of each way a run can stop early, found along the exception's class
@@ -66,7 +62,7 @@ class _Group(click.Group):
     def invoke(self, ctx):
         verbosity = ctx.params.get("verbose", 0) - ctx.params.get("quiet", 0)
         try:
-            with _terminate_as_interrupt(), _numpy_warnings(verbosity):
+            with raised_as_interrupts(), _numpy_warnings(verbosity):
                 try:
                     return super().invoke(ctx)
                 finally:
@@ -98,24 +94,6 @@ def _stdout_to_devnull() -> None:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
     except (OSError, ValueError):  # no descriptor (a test's captured stdout): nothing to flush
         pass
-
-
-@contextlib.contextmanager
-def _terminate_as_interrupt():
-    """Raise ``Terminated`` on SIGTERM while the command runs (main thread only)."""
-    try:
-        old = signal.signal(signal.SIGTERM, _raise_terminated)
-    except ValueError:  # not the main thread: signals stay as they are
-        yield
-        return
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, old)
-
-
-def _raise_terminated(signum, frame):
-    raise Terminated()
 
 
 @contextlib.contextmanager

@@ -19,7 +19,7 @@ from ..digests import input_sha256
 from ..output import partition, patches, writers
 from ..output.records import Status
 from ..pipeline import Comparisons, prepare, score_jobs
-from . import options
+from . import interrupts, options
 from .options import ConditionMet
 
 log = logging.getLogger(__name__)
@@ -153,6 +153,7 @@ def score(ctx, files, output, fmt, overrides, mesh_root, workers, cluster, resum
                  click.progressbar(length=total - done, label="scoring", file=sys.stderr,
                                    hidden=not show) as bar:
                 for record in records:
+                    interrupts.check()
                     writer.write(record)
                     patch_out.write(record)
                     bar.update(1)
@@ -162,6 +163,7 @@ def score(ctx, files, output, fmt, overrides, mesh_root, workers, cluster, resum
                         failed.add("error")
                     if not record.stable:
                         failed.add("unstable")
+                interrupts.check()  # a signal dropped while the last records were scored
     except WorkerLost as exc:
         raise WorkerLost(exc.lost, exc.remaining, _after_lost_worker(target, fmt, directory)) from None
     log.info("wrote %d records to %s (%d already there)", total - done, writer.name, done)
