@@ -166,26 +166,11 @@ def _smooth_row(G, GtG, mu, f_max, l1, w, eps, grad, H, first):
                 acc += G[i, r, j] * w[j]
             C[i, r] = acc
         s[i] = np.sqrt(C[i, 1] ** 2 + C[i, 2] ** 2 + C[i, 3] ** 2 + eps * eps)
-    th0 = 0.0
-    if l1:
-        top = 0.0
-        for i in range(m):
-            top = max(top, C[i, 0] + mu * s[i])
-        den = np.exp(-top / eps)
-        for i in range(m):
-            th[i] = np.exp((C[i, 0] + mu * s[i] - top) / eps)
-            den += th[i]
-        for i in range(m):
-            th[i] /= den
-        th0 = np.exp(-top / eps) / den
-        val = f_max * (top + eps * np.log(den))
-    else:
-        acc = 0.0
-        for i in range(m):
-            x = (C[i, 0] + mu * s[i]) / eps
-            acc += max(x, 0.0) + np.log1p(np.exp(-abs(x)))
-            th[i] = 1.0 / (1.0 + np.exp(-x)) if x >= 0.0 else np.exp(x) / (1.0 + np.exp(x))
-        val = f_max * eps * acc
+    g = np.empty(m)
+    for i in range(m):
+        g[i] = C[i, 0] + mu * s[i]
+    value, th0 = smoothed_shares(g, eps, l1, th)
+    val = f_max * value
     for j in range(6):
         grad[j] = 0.0
         for k in range(j, 6):
@@ -217,6 +202,31 @@ def _smooth_row(G, GtG, mu, f_max, l1, w, eps, grad, H, first):
         for k in range(j):
             H[j, k] = H[k, j]
     return val
+
+
+@kernel
+def smoothed_shares(g, eps, l1, th):
+    """The fingers' smoothed shares of f_max at their g (m,): fills th (m,) (the softplus's
+    slope, linf; the log-sum-exp's weights, l1) and returns H_eps / f_max there and, for l1,
+    the share of the zero force (0 for linf)."""
+    m = g.shape[0]
+    if l1:
+        top = 0.0
+        for i in range(m):
+            top = max(top, g[i])
+        den = np.exp(-top / eps)
+        for i in range(m):
+            th[i] = np.exp((g[i] - top) / eps)
+            den += th[i]
+        for i in range(m):
+            th[i] /= den
+        return top + eps * np.log(den), np.exp(-top / eps) / den
+    acc = 0.0
+    for i in range(m):
+        x = g[i] / eps
+        acc += max(x, 0.0) + np.log1p(np.exp(-abs(x)))
+        th[i] = 1.0 / (1.0 + np.exp(-x)) if x >= 0.0 else np.exp(x) / (1.0 + np.exp(x))
+    return eps * acc, 0.0
 
 
 @kernel

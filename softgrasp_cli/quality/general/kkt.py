@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...compiled import kernel
-from .dual import solve_lu
+from .dual import smoothed_shares, solve_lu
 from .grasp import AT_BOUND, FREE, IDLE, TINY, exact_value
 
 #: Smoothing levels at which the exact structure is read off, tried in turn.
@@ -393,20 +393,12 @@ def _start_rows(G, pin_w, mu, f_max, l1, W, eps, dirs):
             g[i] = C[i, 0] + mu * s[i]
             stick[k, i] = nzr < BAND * eps
             t = max(t, C[i, 0] + mu * nzr)
-        if l1:
-            gmax = g.max()
-            top = max(gmax, 0.0)
-            den = np.exp(-top / eps)
-            for i in range(m):
-                th[i] = np.exp((g[i] - top) / eps)
-                den += th[i]
-            for i in range(m):
-                th[i] /= den
+        smoothed_shares(g, eps, l1, th)
+        gmax = g.max()
+        for i in range(m):
+            if l1:
                 kind[k, i] = FREE if g[i] > gmax - BAND * eps else IDLE
-        else:
-            for i in range(m):
-                x = g[i] / eps
-                th[i] = 1.0 / (1.0 + np.exp(-x)) if x >= 0.0 else np.exp(x) / (1.0 + np.exp(x))
+            else:
                 kind[k, i] = FREE if abs(g[i]) < BAND * eps else (AT_BOUND if g[i] > 0 else IDLE)
         kappa = 0.0
         for i in range(m):
@@ -542,8 +534,6 @@ def _apply_change_row(pin_w, f_max, l1, kind, stick, X, fns, w, finger, new_kind
         X[8 + i] = f / f_max if l1 else f
         for c in range(3):
             X[8 + m + 3 * i + c] = w[i, c]
-    if not l1:
-        X[7] = 0.0
     _hold_row(pin_w, f_max, l1, kind, stick, X)
 
 
