@@ -23,12 +23,13 @@ class Terminated(KeyboardInterrupt):
 
 def _raise(signum, frame):
     _RECEIVED.append(signum)
-    raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+    check()
 
 
 def check() -> None:
-    """Raise the interrupt of a signal received during the command whose exception Python
-    dropped (see the module docstring); nothing when none was."""
+    """Raise the interrupt of the signals received during the command (``Terminated`` if
+    SIGTERM is among them): in a handler, and where Python dropped a handler's exception
+    (see the module docstring); nothing when none was received."""
     if _RECEIVED:
         raise Terminated() if signal.SIGTERM in _RECEIVED else KeyboardInterrupt()
 
