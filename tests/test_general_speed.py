@@ -332,6 +332,30 @@ def test_solve_with_held_rows_against_dense_solve():
     assert not kkt.solve_held_rows(J[:1], B[:1])[1][0]
 
 
+def test_surely_regular_only_where_the_svd_says_regular():
+    # kept blocks of known singular values (U diag(s) V^T): a row certified regular has
+    # sigma_min / sigma_max above the ratio, and every one well above it is certified
+    rng = np.random.default_rng(5)
+    K, n, ratio = 60, 24, 1e-7
+    keep = rng.random((K, n)) < 0.7
+    keep[:, :7] = True
+    J = rng.normal(size=(K, n, n))  # the left-out rows and columns are noise
+    spread = np.zeros(K)
+    for k in range(K):
+        s = int(keep[k].sum())
+        spread[k] = 10.0 ** rng.uniform(-10, -2)
+        U, _ = np.linalg.qr(rng.normal(size=(s, s)))
+        V, _ = np.linalg.qr(rng.normal(size=(s, s)))
+        sv = np.geomspace(1.0, spread[k], s) * 10.0 ** rng.uniform(-3, 3)
+        idx = np.flatnonzero(keep[k])
+        J[k][np.ix_(idx, idx)] = (U * sv) @ V.T
+    out = kkt._surely_regular(J, keep, ratio)
+    assert np.all(spread[out] > ratio)
+    assert np.all(out[spread > 2 * n * ratio])
+    J[0][np.ix_(keep[0], keep[0])] = 0.0  # singular: undecided, left to the SVD
+    assert not kkt._surely_regular(J[:1], keep[:1], ratio)[0]
+
+
 @pytest.mark.parametrize("l1", [False, True])
 def test_lam_block_alone_is_the_full_hessians(l1):
     # a step over lam alone fills only the lam block of the Hessian: the same numbers

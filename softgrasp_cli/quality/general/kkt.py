@@ -439,18 +439,77 @@ class Optimum:
 
 def _isolated(gr, kind, stick, J):
     """Whether the Jacobians J (K, n, n) of the conditions, held unknowns left out, are
-    regular (K,) bool; rows that keep as many unknowns share one batched SVD."""
+    regular (K,) bool: certified by `_surely_regular` where it can, else by an SVD (rows
+    that keep as many unknowns share one batched SVD)."""
     stk, pin_phi, pin_w = masks(gr, kind, stick)
     K = len(J)
     keep = np.concatenate([np.ones((K, 7), dtype=bool), np.full((K, 1), gr.l1), ~pin_phi, ~pin_w.reshape(K, -1)], axis=1)
+    out = _surely_regular(np.ascontiguousarray(J, dtype=float), keep, ISOLATED_SV)
+    left = np.flatnonzero(~out)
+    if not len(left):
+        return out
+    keep = keep[left]
     sizes = keep.sum(axis=1)
     order = np.argsort(~keep, axis=1, kind="stable")  # each row's kept unknowns first, in order
-    out = np.zeros(K, dtype=bool)
     for size in np.unique(sizes):
         rows = np.flatnonzero(sizes == size)
         idx = order[rows, :size]
-        sv = np.linalg.svd(J[rows[:, None, None], idx[:, :, None], idx[:, None, :]], compute_uv=False)
-        out[rows] = sv[:, -1] > ISOLATED_SV * sv[:, 0]
+        sub = J[left[rows][:, None, None], idx[:, :, None], idx[:, None, :]]
+        sv = np.linalg.svd(sub, compute_uv=False)
+        out[left[rows]] = sv[:, -1] > ISOLATED_SV * sv[:, 0]
+    return out
+
+
+@kernel
+def _surely_regular(J, keep, ratio):
+    """Rows whose kept block ``A`` of J (K, n, n) (rows and columns where keep (K, n)) surely
+    has ``sigma_min > ratio sigma_max``: ``||A||_F ||A^-1||_F`` bounds ``sigma_max /
+    sigma_min`` from above, and is required below half of ``1 / ratio`` (room for the
+    rounding of the inverse). False means undecided, not singular (K,) bool."""
+    K, n = keep.shape
+    out = np.zeros(K, dtype=np.bool_)
+    A = np.empty((n, 2 * n))
+    idx = np.empty(n, dtype=np.int64)
+    for k in range(K):
+        s = 0
+        for j in range(n):
+            if keep[k, j]:
+                idx[s] = j
+                s += 1
+        norm2 = 0.0
+        for i in range(s):
+            for j in range(s):
+                a = J[k, idx[i], idx[j]]
+                A[i, j] = a
+                A[i, s + j] = 1.0 if i == j else 0.0
+                norm2 += a * a
+        regular = True
+        for c in range(s):  # Gauss-Jordan, partial pivoting: A^-1 in the right half
+            p = c
+            for r in range(c + 1, s):
+                if abs(A[r, c]) > abs(A[p, c]):
+                    p = r
+            if not A[p, c] != 0.0:
+                regular = False
+                break
+            if p != c:
+                for q in range(2 * s):
+                    A[c, q], A[p, q] = A[p, q], A[c, q]
+            inv = 1.0 / A[c, c]
+            for q in range(2 * s):
+                A[c, q] *= inv
+            for r in range(s):
+                f = A[r, c]
+                if r != c and f != 0.0:
+                    for q in range(c, 2 * s):
+                        A[r, q] -= f * A[c, q]
+        if not regular:
+            continue
+        inv2 = 0.0
+        for i in range(s):
+            for j in range(s):
+                inv2 += A[i, s + j] * A[i, s + j]
+        out[k] = np.sqrt(norm2 * inv2) * ratio < 0.5
     return out
 
 
@@ -632,6 +691,13 @@ def chart_rows(G, GtG, pin_w, mu, f_max, l1, kind, stick, X, fx, max_iter, switc
     res = np.empty(1)
     w = np.empty((m, 3))
     for k in range(K):
+        # the expansion's prediction already shows the change a solve would ask for (a
+        # finger pushed past f_max, nearly always): made first, it saves a solve
+        _hold_row(pin_w, f_max, l1, kind[k], stick[k], X[k])
+        _conditions_row(G, GtG, pin_w, mu, f_max, l1, kind[k], stick[k], 2, X[k], fx[k], R, J, wr, fns)
+        finger, new_kind, new_stick = _change_row(G, mu, f_max, l1, kind[k], stick[k], X[k], fns, w, True)
+        if finger >= 0:
+            _apply_change_row(pin_w, f_max, l1, kind[k], stick[k], X[k], fns, w, finger, new_kind, new_stick)
         for rnd in range(switches + 1):
             _newton_exact_row(G, GtG, pin_w, mu, f_max, l1, kind[k], stick[k], 2, X[k], fx[k], max_iter, R, J, wr,
                               fns, res)
