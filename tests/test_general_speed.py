@@ -324,12 +324,53 @@ def test_solve_with_held_rows_against_dense_solve():
         held = rng.random(n) < rng.uniform(0.0, 0.8)
         J[k, held] = 0.0
         J[k, held, held] = 1.0
-    B = rng.normal(size=(K, n, 3))
-    X, ok = kkt.solve_held_rows(J, B)
-    assert ok.all()
-    np.testing.assert_allclose(X, np.linalg.solve(J, B), rtol=1e-9, atol=1e-9)
+    B = rng.normal(size=(K, n))
+    scratch = np.empty((n, n)), np.empty(n), np.empty(n), np.empty(n, dtype=np.int64)
+    X = np.empty((K, n))
+    assert all(kkt.solve_held(J[k], B[k], X[k], *scratch) for k in range(K))
+    np.testing.assert_allclose(X, np.linalg.solve(J, B[..., None])[..., 0], rtol=1e-9, atol=1e-9)
     J[0, 3] = 0.0  # a zero row: singular, said so
-    assert not kkt.solve_held_rows(J[:1], B[:1])[1][0]
+    assert not kkt.solve_held(J[0], B[0], X[0], *scratch)
+
+
+@pytest.mark.parametrize("l1", [False, True])
+def test_boundary_expansion_is_of_the_second_order(l1):
+    # the expansion about a minimiser against exact boundary points of the same structure:
+    # its error falls as the cube of the offset (8 times per halving), and derivatives
+    # given (the pseudo-inverse's path) give the same expansion as those solved
+    from softgrasp_cli.quality.general import search
+
+    rng = np.random.default_rng(8)
+    gr = _rebuilt(random_grasp(rng, 3), l1)
+    S = search.minimise(gr)
+    opts = [o for o in S.optima if o.isolated][:2]
+    assert opts
+    charts = bound.Charts(gr)
+    idx = charts.add(opts)
+    errors = []
+    for r in (0.02, 0.01, 0.005):
+        dz = [r * o.value * np.array([[0.6, 0.8], [-0.8, 0.6]]) for o in opts]
+        k = np.repeat(idx, 2)
+        d = np.concatenate(dz)
+        quad = np.stack([d[:, 0] ** 2, 2 * d[:, 0] * d[:, 1], d[:, 1] ** 2], axis=1)
+        pred = charts.Xc[k] + (charts.V[k] @ d[..., None])[..., 0] + 0.5 * (charts.X2[k] @ quad[..., None])[..., 0]
+        X = pred.copy()
+        fx = np.concatenate([charts.E1[k], charts.E2[k], charts.Z0[k] + d], axis=1)
+        _, ok = kkt.chart_rows(gr.G, gr.GtG, gr.pin_w, gr.mu, gr.f_max, gr.l1, charts.kinds[k].copy(),
+                               charts.sticks[k].copy(), X, fx, 20, 0)
+        assert ok.all()
+        errors.append(np.abs(pred[:, 8:] - X[:, 8:]).max(axis=1))
+    errors = np.array(errors)
+    assert np.all(errors[:-1] / errors[1:] > 5.0)
+    n = charts.Xc.shape[1]
+    V, X2 = charts.V.copy(), np.zeros((len(idx), n, 3))
+    J, D2 = np.zeros((len(idx), n, n)), np.zeros((len(idx), n, 3))
+    fx = np.concatenate([charts.E1, charts.E2, charts.Z0], axis=1)
+    h = bound.DIFF_STEP * np.array([o.value for o in opts])
+    ok_v, ok_2 = bound._expansion_rows(gr.G, gr.GtG, gr.pin_w, gr.mu, gr.f_max, gr.l1, charts.kinds, charts.sticks,
+                                       charts.Xc, fx, h, V, X2, J, D2, np.zeros(len(idx), dtype=np.bool_))
+    assert ok_v.all() and ok_2.all()
+    np.testing.assert_array_equal(X2, charts.X2)
 
 
 def test_surely_regular_only_where_the_svd_says_regular():

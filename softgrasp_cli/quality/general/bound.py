@@ -21,7 +21,7 @@ from ...frames import tangent_basis
 from ..hull import GrowingHull
 from .dual import MOMENT_TOL, newton, smoothed_forces, solve_lu, tangent_row
 from .grasp import AT_BOUND, IDLE, TINY, exact_value
-from .kkt import chart_rows, conditions, layout, solve_held_rows
+from .kkt import chart_rows, conditions_row, layout, solve_held
 from .search import EPS_COARSE, FAR_GTOL, LOW_SPAN, MINIMA_SPAN, valley
 
 #: Radii (relative to Q; the first is replaced by FIRST_RING sqrt(tol)) of the rings of
@@ -87,16 +87,6 @@ def chart_points(gr, charts, idx, dzs, switches=CHART_SWITCHES):
     F, ok = chart_rows(gr.G, gr.GtG, gr.pin_w, gr.mu, gr.f_max, gr.l1, kind, stick, np.ascontiguousarray(X0), fx,
                        CHART_STEPS, int(switches))
     return F[ok], np.split(ok, np.cumsum(sizes)[:-1])
-
-
-def _pinv_times(J, B):
-    """pinv(J) @ B for stacks J (k, n, n), B (k, n, j): a solve where J is regular (the
-    same to rounding, several times cheaper), the pseudo-inverse (PINV_RCOND) where not."""
-    X, ok = solve_held_rows(np.ascontiguousarray(J, dtype=float), np.ascontiguousarray(B, dtype=float))
-    bad = ~(ok & np.all(np.isfinite(X) & (np.abs(X) < SOLVE_CAP), axis=(1, 2)))
-    if bad.any():
-        X[bad] = np.linalg.pinv(J[bad], rcond=PINV_RCOND) @ B[bad]
-    return X
 
 
 def project(gr, fn, fr, slide, fix_fn, iters=PROJECT_STEPS):
@@ -287,23 +277,26 @@ class Charts:
         B = tangent_basis(Xc[:, :3])
         e1, e2 = B[:, :, 0], B[:, :, 1]
         F0 = np.array([o.point for o in opts])
-        z0 = np.stack([(F0 * e1).sum(1), (F0 * e2).sum(1)], axis=1)
-        R0, J, _, _ = conditions(gr, kind, stick, "chart", Xc, (e1, e2, z0))
-        E = np.zeros((k, n, 2))
-        E[:, 1, 0] = E[:, 2, 1] = 1.0
-        V = _pinv_times(J, E)  # dX / dzeta (k, n, 2)
+        fx = np.zeros((k, 8))
+        fx[:, :3], fx[:, 3:6] = e1, e2
+        fx[:, 6], fx[:, 7] = (F0 * e1).sum(1), (F0 * e2).sum(1)
         h = DIFF_STEP * np.array([o.value for o in opts])
-        dirs = np.stack([V[:, :, 0], V[:, :, 1], V[:, :, 0] + V[:, :, 1]], axis=1)  # (k, 3, n)
-        Xp = np.concatenate([Xc[:, None] + h[:, None, None] * dirs, Xc[:, None] - h[:, None, None] * dirs], axis=1)
-        rep = np.repeat(np.arange(k), 6)
-        Rp, _, _, _ = conditions(gr, kind[rep], stick[rep], "chart", Xp.reshape(-1, n), (e1[rep], e2[rep], z0[rep]))
-        Rp = Rp.reshape(k, 2, 3, n)
-        D2 = (Rp[:, 0] + Rp[:, 1] - 2.0 * R0[:, None]) / (h * h)[:, None, None]  # (k, 3, n)
-        D2 = np.stack([D2[:, 0], 0.5 * (D2[:, 2] - D2[:, 0] - D2[:, 1]), D2[:, 1]], axis=2)  # (k, n, 3)
+        V, X2 = np.zeros((k, n, 2)), np.zeros((k, n, 3))
+        J, D2 = np.zeros((k, n, n)), np.zeros((k, n, 3))
+        args = (gr.G, gr.GtG, gr.pin_w, gr.mu, gr.f_max, gr.l1, kind, stick, Xc, fx, h, V, X2, J, D2)
+        ok_v, ok_2 = _expansion_rows(*args, np.ones(k, dtype=np.bool_))
+        if not ok_v.all():  # a singular chart: the pseudo-inverse, and the differences along it
+            bad = ~ok_v
+            V[bad] = np.linalg.pinv(J[bad], rcond=PINV_RCOND)[:, :, 1:3]
+            ok_2[bad] = _expansion_rows(*args, ok_v)[1][bad]
+        if not ok_2.all():
+            bad = ~ok_2
+            X2[bad] = -np.linalg.pinv(J[bad], rcond=PINV_RCOND) @ D2[bad]
+        z0 = fx[:, 6:]
         self.opts += list(opts)
         self.Xc = np.concatenate([self.Xc, Xc])
         self.V = np.concatenate([self.V, V])
-        self.X2 = np.concatenate([self.X2, -_pinv_times(J, D2)])  # second derivatives: (00, 01, 11)
+        self.X2 = np.concatenate([self.X2, X2])  # second derivatives: (00, 01, 11)
         self.E1, self.E2 = np.concatenate([self.E1, e1]), np.concatenate([self.E2, e2])
         self.Z0 = np.concatenate([self.Z0, z0])
         self.kinds, self.sticks = np.concatenate([self.kinds, kind]), np.concatenate([self.sticks, stick])
@@ -344,6 +337,68 @@ class Charts:
         F, ok = project(self.gr, fn, fr, slide, fix_fn)
         ok &= ok_in
         return F[ok], np.split(ok, np.cumsum(sizes)[:-1])
+
+
+@kernel
+def _expansion_rows(G, GtG, pin_w, mu, f_max, l1, kind, stick, Xc, fx, h, V, X2, J, D2, solve_v):
+    """`Charts.add`'s expansions row by row: at the minimiser Xc[k] the Jacobian J[k] of the
+    chart conditions, where ``solve_v[k]`` the first derivatives ``V[k] = dX / dzeta`` (a
+    solve for the chart's two coordinates; else V[k] as given), the second differences of
+    the residual D2[k] (00, 01, 11: central, step h[k] along V's columns and their sum)
+    and ``X2[k] = -J^-1 D2``. Returns whether each row's V and X2 solves held (pivots,
+    finite, below SOLVE_CAP); where not the caller takes the pseudo-inverse."""
+    K, n = Xc.shape
+    m = G.shape[0]
+    ok_v = np.ones(K, dtype=np.bool_)
+    ok_2 = np.ones(K, dtype=np.bool_)
+    R0 = np.empty(n)
+    R = np.empty(n)
+    Jt = np.empty((n, n))
+    wr = np.empty(6)
+    fn = np.empty(m)
+    X = np.empty(n)
+    D = np.empty((3, n))
+    col = np.empty(n)
+    d = np.empty(n)
+    A = np.empty((n, n))
+    b = np.empty(n)
+    x = np.empty(n)
+    free = np.empty(n, dtype=np.int64)
+    for k in range(K):
+        conditions_row(G, GtG, pin_w, mu, f_max, l1, kind[k], stick[k], 2, Xc[k], fx[k], R0, J[k], wr, fn)
+        if solve_v[k]:
+            for c in range(2):
+                for j in range(n):
+                    col[j] = 1.0 if j == 1 + c else 0.0
+                good = solve_held(J[k], col, d, A, b, x, free)
+                for j in range(n):
+                    V[k, j, c] = d[j]
+                    good = good and np.isfinite(d[j]) and abs(d[j]) < SOLVE_CAP
+                ok_v[k] = ok_v[k] and good
+            if not ok_v[k]:
+                continue
+        hk = h[k]
+        for c in range(3):
+            for sgn in (1.0, -1.0):
+                for j in range(n):
+                    dj = V[k, j, c] if c < 2 else V[k, j, 0] + V[k, j, 1]
+                    X[j] = Xc[k, j] + sgn * (hk * dj)
+                conditions_row(G, GtG, pin_w, mu, f_max, l1, kind[k], stick[k], 2, X, fx[k], R, Jt, wr, fn)
+                for j in range(n):
+                    D[c, j] = R[j] if sgn > 0 else D[c, j] + R[j] - 2.0 * R0[j]
+        for j in range(n):
+            D2[k, j, 0] = D[0, j] / (hk * hk)
+            D2[k, j, 2] = D[1, j] / (hk * hk)
+            D2[k, j, 1] = 0.5 * (D[2, j] / (hk * hk) - D2[k, j, 0] - D2[k, j, 2])
+        for c in range(3):
+            for j in range(n):
+                col[j] = D2[k, j, c]
+            good = solve_held(J[k], col, d, A, b, x, free)
+            for j in range(n):
+                X2[k, j, c] = -d[j]
+                good = good and np.isfinite(d[j]) and abs(d[j]) < SOLVE_CAP
+            ok_2[k] = ok_2[k] and good
+    return ok_v, ok_2
 
 
 @kernel

@@ -125,7 +125,7 @@ def _rows(kind, stick, mode, fixed, K):
 def _conditions_rows(G, GtG, pin_w, mu, f_max, l1, kind, stick, mode, X, fx, R, J, wr, fn):
     """`conditions` over rows (R, J, wr, fn filled)."""
     for k in range(X.shape[0]):
-        _conditions_row(G, GtG, pin_w, mu, f_max, l1, kind[k], stick[k], mode, X[k], fx[k], R[k], J[k], wr[k], fn[k])
+        conditions_row(G, GtG, pin_w, mu, f_max, l1, kind[k], stick[k], mode, X[k], fx[k], R[k], J[k], wr[k], fn[k])
 
 
 @kernel
@@ -143,7 +143,7 @@ def _newton_exact_row(G, GtG, pin_w, mu, f_max, l1, kind, stick, mode, X, fx, ma
     free = np.empty(n, dtype=np.int64)
     _hold_row(pin_w, f_max, l1, kind, stick, X)
     for it in range(max_iter + 1):
-        _conditions_row(G, GtG, pin_w, mu, f_max, l1, kind, stick, mode, X, fx, R, J, wr, fn)
+        conditions_row(G, GtG, pin_w, mu, f_max, l1, kind, stick, mode, X, fx, R, J, wr, fn)
         r = 0.0
         fin = True
         for j in range(n):
@@ -235,30 +235,7 @@ def solve_held(J, R, d, A, b, x, free):
 
 
 @kernel
-def solve_held_rows(J, B):
-    """X[k] = J[k]^-1 B[k] for stacks J (K, n, n), B (K, n, j) by `solve_held`, and per
-    row whether every solve had its pivots (K,) bool."""
-    K, n, nb = B.shape
-    X = np.empty((K, n, nb))
-    ok = np.ones(K, dtype=np.bool_)
-    A = np.empty((n, n))
-    b = np.empty(n)
-    x = np.empty(n)
-    free = np.empty(n, dtype=np.int64)
-    d = np.empty(n)
-    r = np.empty(n)
-    for k in range(K):
-        for c in range(nb):
-            for j in range(n):
-                r[j] = B[k, j, c]
-            ok[k] = solve_held(J[k], r, d, A, b, x, free) and ok[k]
-            for j in range(n):
-                X[k, j, c] = d[j]
-    return X, ok
-
-
-@kernel
-def _conditions_row(G, GtG, pin_w, mu, f_max, l1, kind, stick, mode, X, fx, R, J, wr, fn):
+def conditions_row(G, GtG, pin_w, mu, f_max, l1, kind, stick, mode, X, fx, R, J, wr, fn):
     """`conditions` of one row: fills R (n,), J (n, n), wr (6,) and fn (m,)."""
     m = G.shape[0]
     n = 8 + 4 * m
@@ -694,7 +671,7 @@ def chart_rows(G, GtG, pin_w, mu, f_max, l1, kind, stick, X, fx, max_iter, switc
         # the expansion's prediction already shows the change a solve would ask for (a
         # finger pushed past f_max, nearly always): made first, it saves a solve
         _hold_row(pin_w, f_max, l1, kind[k], stick[k], X[k])
-        _conditions_row(G, GtG, pin_w, mu, f_max, l1, kind[k], stick[k], 2, X[k], fx[k], R, J, wr, fns)
+        conditions_row(G, GtG, pin_w, mu, f_max, l1, kind[k], stick[k], 2, X[k], fx[k], R, J, wr, fns)
         finger, new_kind, new_stick = _change_row(G, mu, f_max, l1, kind[k], stick[k], X[k], fns, w, True)
         if finger >= 0:
             _apply_change_row(pin_w, f_max, l1, kind[k], stick[k], X[k], fns, w, finger, new_kind, new_stick)
