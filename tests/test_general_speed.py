@@ -278,15 +278,22 @@ def test_growing_hull_inradius_of_cubes():
     assert GrowingHull().update(corners[:3])[0] == 0.0
 
 
-@pytest.mark.parametrize("per_ring", [3, 8])
-def test_ring_offsets_lie_on_their_circles(per_ring):
-    # closed form: ring k of radius r_k holds r_k (cos t, sin t) at t = 2 pi (j + k/2) / n,
-    # the odd rings turned by half a step
-    radii = np.array([0.5, 1.0, 2.5])
-    got = bound._rings(radii, per_ring).reshape(len(radii), per_ring, 2)
-    for k, r in enumerate(radii):
-        t = 2 * np.pi * (np.arange(per_ring) + 0.5 * (k % 2)) / per_ring
-        assert np.allclose(got[k], r * np.column_stack([np.cos(t), np.sin(t)]), rtol=0, atol=1e-15)
+def test_ring_offsets_lie_on_their_circles():
+    # closed form: around a minimum of value v, s above the best, ring k of radius v r_k
+    # holds v r_k (cos t, sin t) at t = 2 pi (j + k/2) / n (odd rings turned by half a
+    # step), r_0 = FIRST_RING sqrt(s + tol), then the CHART_RADII beyond RING_GAP r_0
+    from types import SimpleNamespace
+
+    best, tol, n = 2.0, 1e-6, bound.CHART_PER_RING
+    opts = [SimpleNamespace(value=best * (1 + s)) for s in (0.0, 1e-4, 0.02, 0.3)]
+    for o, got in zip(opts, bound._ring_offsets(opts, best, tol)):
+        r0 = bound.FIRST_RING * np.sqrt(o.value / best - 1 + tol)
+        radii = [r0] + [r for r in bound.CHART_RADII[1:] if r > bound.RING_GAP * r0]
+        assert got.shape == (n * len(radii), 2)
+        for k, r in enumerate(radii):
+            t = 2 * np.pi * (np.arange(n) + 0.5 * (k % 2)) / n
+            want = o.value * r * np.column_stack([np.cos(t), np.sin(t)])
+            assert np.allclose(got[k * n : (k + 1) * n], want, rtol=1e-15, atol=0)
 
 
 def test_refining_fewer_facets_a_round_gives_the_same_q(monkeypatch):

@@ -473,12 +473,6 @@ class _Slot:
     k: int
 
 
-def _rings(radii, per_ring):
-    """(len(radii) * per_ring, 2) points on concentric circles, alternate rings rotated."""
-    radii = np.asarray(radii, dtype=float)
-    return (radii[:, None, None] * _ring_pattern(per_ring)[np.arange(len(radii)) % 2]).reshape(-1, 2)
-
-
 @lru_cache(maxsize=None)
 def _ring_pattern(per_ring):
     """(2, per_ring, 2) unit circle points of the even and the odd (rotated) rings (read-only)."""
@@ -504,14 +498,18 @@ def support_forces(gr, dirs, duals):
     return smoothed_forces(gr, W, SUPPORT_LEVELS[-1]), exact_value(gr, W), W
 
 
-def _ring_offsets(o, best, tol):
-    """Offsets (j, 2) of the rings around minimiser o: the first at ``FIRST_RING sqrt(s + tol) q``,
-    ``s`` its excess over the best value (a higher minimum needs no fine rings), then the
-    CHART_RADII rings farther out."""
-    slack = max(o.value / best - 1.0, 0.0)
-    r0 = FIRST_RING * np.sqrt(slack + tol)
-    radii = [r0] + [r for r in CHART_RADII[1:] if r > RING_GAP * r0]
-    return _rings(o.value * np.array(radii), CHART_PER_RING)
+def _ring_offsets(opts, best, tol):
+    """Offsets (j_i, 2) of the rings around each minimiser of opts: the first at
+    ``FIRST_RING sqrt(s + tol) q``, ``s`` its excess over the best value (a higher minimum
+    needs no fine rings), then the CHART_RADII rings farther out; CHART_PER_RING points on
+    each, alternate rings turned by half a step."""
+    values = np.array([o.value for o in opts])
+    r0 = FIRST_RING * np.sqrt(np.maximum(values / best - 1.0, 0.0) + tol)
+    radii = np.concatenate([r0[:, None], np.broadcast_to(CHART_RADII[1:], (len(opts), len(CHART_RADII) - 1))], axis=1)
+    kept = np.concatenate([np.ones((len(opts), 1), dtype=bool), radii[:, 1:] > RING_GAP * r0[:, None]], axis=1)
+    turn = (np.cumsum(kept, axis=1) - 1) % 2  # a ring's place among those kept, odd ones turned
+    pts = values[:, None, None, None] * radii[:, :, None, None] * _ring_pattern(CHART_PER_RING)[turn]
+    return [p[k].reshape(-1, 2) for p, k in zip(pts, kept)]
 
 
 def lower_bound(gr, S, tol):
@@ -546,7 +544,7 @@ def _refine(gr, S, tol, hull):
             return []
         idx = charts.add(new)
         ringed.extend(new)
-        dzs = [_ring_offsets(o, S.best_val, tol) for o in new]
+        dzs = _ring_offsets(new, S.best_val, tol)
         if batch is None:
             return [charts.points(idx, dzs)[0]]
         if not sum(len(dz) for dz in dzs):
@@ -562,7 +560,7 @@ def _refine(gr, S, tol, hull):
     if first:
         idx = charts.add(first)
         ringed.extend(first)
-        dzs = [_ring_offsets(o, S.best_val, tol) for o in first]
+        dzs = _ring_offsets(first, S.best_val, tol)
         if sum(len(dz) for dz in dzs):
             cf = charts.forces(idx, dzs)
             fn, fr = np.concatenate([fn, cf[0]]), np.concatenate([fr, cf[1]])

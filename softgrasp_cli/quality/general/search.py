@@ -119,12 +119,14 @@ class Search:
             found = [c for c in polish(gr, W[picked], eps) if c is not None] if len(picked) else []
             if found:
                 break
+        if not found:
+            return
         known = np.array([o.W[:3] for o in self.optima]).reshape(-1, 3)
-        for cand in found:
-            if not np.any(known @ cand.W[:3] >= 1.0 - DISTINCT):
+        fresh = _fresh_rows(known, np.array([c.W[:3] for c in found]), DISTINCT)
+        for cand, new in zip(found, fresh):
+            if new:
                 self.optima.append(cand)
                 self.points.append(cand.point[None])
-                known = np.vstack([known, cand.W[None, :3]])
             if cand.value <= self.best_val * (1 + TIE):
                 self.best_val, self.best_W = min(self.best_val, cand.value), cand.W
 
@@ -177,6 +179,24 @@ def _distinct_lowest(ex, near, close, span):
             picked[n] = k
             n += 1
     return picked[:n]
+
+
+@kernel
+def _fresh_rows(known, U, distinct):
+    """Which directions of U (j, 3), in order, are new: none of ``known`` (k, 3) nor of
+    the new ones before it has a cosine with it within ``distinct`` of 1 (j,) bool."""
+    fresh = np.zeros(len(U), dtype=np.bool_)
+    for i in range(len(U)):
+        new = True
+        for k in range(len(known)):
+            if known[k, 0] * U[i, 0] + known[k, 1] * U[i, 1] + known[k, 2] * U[i, 2] >= 1.0 - distinct:
+                new = False
+                break
+        for j in range(i):
+            if new and fresh[j] and U[j, 0] * U[i, 0] + U[j, 1] * U[i, 1] + U[j, 2] * U[i, 2] >= 1.0 - distinct:
+                new = False
+        fresh[i] = new
+    return fresh
 
 
 def valley(gr, S, charts):
