@@ -63,22 +63,19 @@ PROJECT_DONE = 1e-13
 PROJECT_RIDGE = 1e-14
 
 
-def chart_points(gr, charts, idx, dzs, switches=CHART_SWITCHES):
+def chart_points(gr, charts, own, dz, switches=CHART_SWITCHES):
     """Points of W_int on the boundary around exact minimisers, all solved together.
 
-    dzs[k] (j, 2): offsets of the net force from minimiser ``charts.opts[idx[k]]``'s along
-    the basis (e1, e2) of the plane orthogonal to its u* (`Charts`). Each point solves the
-    exact conditions with those two coordinates prescribed (Newton's method from the
-    expansion's prediction), first with the minimiser's finger states; where the finger
-    forces leave their sets, the offending finger moves to the neighbouring state (at most
-    ``switches`` times; the compiled `kkt.chart_rows`). Points still outside are dropped.
-    Returns the points (j, 3) and, per minimiser, which offsets gave one (bool arrays).
+    dz (j, 2): offsets of the net force from minimiser ``charts.opts[own[j]]``'s along the
+    basis (e1, e2) of the plane orthogonal to its u* (`Charts`). Each point solves the exact
+    conditions with those two coordinates prescribed (Newton's method from the expansion's
+    prediction), first with the minimiser's finger states; where the finger forces leave
+    their sets, the offending finger moves to the neighbouring state (at most ``switches``
+    times; the compiled `kkt.chart_rows`). Points still outside are dropped. Returns the
+    points (k, 3) and which offsets gave one (j,) bool.
     """
-    sizes = [len(dz) for dz in dzs]
-    if not sum(sizes):
-        return np.zeros((0, 3)), [np.zeros(0, dtype=bool) for _ in dzs]
-    own = np.repeat(np.asarray(idx, dtype=int), sizes)
-    dz = np.concatenate(dzs)
+    if not len(own):
+        return np.zeros((0, 3)), np.zeros(0, dtype=bool)
     quad = np.stack([dz[:, 0] ** 2, 2.0 * dz[:, 0] * dz[:, 1], dz[:, 1] ** 2], axis=1)
     X0 = charts.Xc[own] + (charts.V[own] @ dz[..., None])[..., 0] + 0.5 * (charts.X2[own] @ quad[..., None])[..., 0]
     X0[:, 6] = charts.Xc[own, 6]
@@ -86,7 +83,7 @@ def chart_points(gr, charts, idx, dzs, switches=CHART_SWITCHES):
     fx = np.concatenate([charts.E1[own], charts.E2[own], charts.Z0[own] + dz], axis=1)
     F, ok = chart_rows(gr.G, gr.GtG, gr.pin_w, gr.mu, gr.f_max, gr.l1, kind, stick, np.ascontiguousarray(X0), fx,
                        CHART_STEPS, int(switches))
-    return F[ok], np.split(ok, np.cumsum(sizes)[:-1])
+    return F[ok], ok
 
 
 def project(gr, fn, fr, slide, fix_fn, iters=PROJECT_STEPS):
@@ -264,6 +261,7 @@ class Charts:
         n = layout(gr.m)
         self.Xc, self.V, self.X2 = np.zeros((0, n)), np.zeros((0, n, 2)), np.zeros((0, n, 3))
         self.E1, self.E2, self.Z0 = np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 2))
+        self.U, self.F0 = np.zeros((0, 3)), np.zeros((0, 3))
         self.kinds, self.sticks = np.zeros((0, gr.m), dtype=np.int64), np.zeros((0, gr.m), dtype=np.bool_)
 
     def add(self, opts):
@@ -299,6 +297,7 @@ class Charts:
         self.X2 = np.concatenate([self.X2, X2])  # second derivatives: (00, 01, 11)
         self.E1, self.E2 = np.concatenate([self.E1, e1]), np.concatenate([self.E2, e2])
         self.Z0 = np.concatenate([self.Z0, z0])
+        self.U, self.F0 = np.concatenate([self.U, Xc[:, :3]]), np.concatenate([self.F0, F0])
         self.kinds, self.sticks = np.concatenate([self.kinds, kind]), np.concatenate([self.sticks, stick])
         return list(range(len(self.opts) - k, len(self.opts)))
 
@@ -585,21 +584,19 @@ def _refine(gr, S, tol, hull):
         bad = np.argsort(dist)[:BAD_FACETS]
         bad = bad[dist[bad] < target]
         new, far = [], np.ones(len(bad), dtype=bool)
-        near_idx, near_dz, near_sel = [], [], []
         if ringed:  # each facet to the first ringed minimum whose direction is near its normal
-            close = normals[bad] @ np.array([o.W[:3] for o in ringed]).T > np.cos(NEAR_ANGLE)
+            close = normals[bad] @ charts.U.T > np.cos(NEAR_ANGLE)
             first = np.where(close.any(axis=1), np.argmax(close, axis=1), -1)
-            for j in np.unique(first[first >= 0]):
-                o, near = ringed[j], np.flatnonzero(first == j)
-                near_idx.append(int(j))
-                near_dz.append((centroids[bad[near]] - o.point) @ tangent_basis(o.W[None, :3])[0])
-                near_sel.append(near)
-            far[first >= 0] = False
-        if near_idx:  # exact boundary points (the expansion is what left these facets short)
-            cp, dones = chart_points(gr, charts, near_idx, near_dz)
-            new.append(cp)
-            for sel, dn in zip(near_sel, dones):
-                far[sel[~dn]] = True
+            near = np.flatnonzero(first >= 0)
+            near = near[np.argsort(first[near], kind="stable")]  # grouped by minimum
+            if len(near):  # exact boundary points (the expansion is what left these facets short)
+                own = first[near]
+                d = centroids[bad[near]] - charts.F0[own]
+                dz = np.stack([(d * charts.E1[own]).sum(axis=1), (d * charts.E2[own]).sum(axis=1)], axis=1)
+                cp, done = chart_points(gr, charts, own, dz)
+                new.append(cp)
+                far[first >= 0] = False
+                far[near[~done]] = True
         batch = ProjectBatch(gr)  # the finger forces of this round, projected together
         if np.any(far):
             dirs = normals[bad[far]]

@@ -224,8 +224,9 @@ def smoothed_shares(g, eps, l1, th):
     acc = 0.0
     for i in range(m):
         x = g[i] / eps
-        acc += max(x, 0.0) + np.log1p(np.exp(-abs(x)))
-        th[i] = 1.0 / (1.0 + np.exp(-x)) if x >= 0.0 else np.exp(x) / (1.0 + np.exp(x))
+        e = np.exp(-abs(x))  # one exponential for the softplus and its slope
+        acc += max(x, 0.0) + np.log1p(e)
+        th[i] = 1.0 / (1.0 + e) if x >= 0.0 else e / (1.0 + e)
     return eps * acc, 0.0
 
 
