@@ -255,6 +255,31 @@ def support_lp(gr, u, S):
     return -r.fun
 
 
+@pytest.mark.parametrize("l1", [False, True])
+def test_exact_points_above_smoothed_support_points_lie_on_the_boundary(l1):
+    # above each smoothed support point along u: a point of W_int with the same net force
+    # across u, no farther along u than the outer polyhedra's support value and no nearer
+    # than the inner's (it is on the boundary, next to the support point)
+    rng = np.random.default_rng(13)
+    gr = _rebuilt(random_grasp(rng, 3), l1)
+    U = rng.normal(size=(8, 3))
+    U /= np.linalg.norm(U, axis=1, keepdims=True)
+    W = np.concatenate([U, U @ gr.lam0.T], axis=1)
+    for eps in bound.SUPPORT_LEVELS:
+        W, _, grad = dual.newton(gr, W, eps, "lam", max_iter=40)
+    targets = grad[:, :3] + 1e-3 * FMAX * rng.normal(size=(8, 3))
+    F, ok = kkt.points_above(gr, W, bound.SUPPORT_LEVELS[-1], targets, bound.CHART_STEPS, bound.CHART_SWITCHES)
+    assert ok.sum() >= 6
+    edges = 24
+    ball = sample_inradius(edges)
+    for u, f, t in zip(U[ok], F[ok], targets[ok]):
+        across = np.linalg.svd(u[None])[2][1:]  # any basis of the plane across u
+        np.testing.assert_allclose(across @ f, across @ t, rtol=0, atol=1e-9 * FMAX)
+        inner = support_lp(gr, u, latlong_sphere(edges))
+        outer = support_lp(gr, u, latlong_sphere(edges) / ball)
+        assert inner * (1 - 1e-9) <= f @ u <= outer * (1 + 1e-9)
+
+
 def test_growing_hull_inradius_of_cubes():
     # the hull of a cube's corners about its centre has inradius half its side; points
     # inside change nothing, a larger cube's corners replace it

@@ -21,7 +21,7 @@ from ...frames import tangent_basis
 from ..hull import GrowingHull
 from .dual import MOMENT_TOL, newton, smoothed_forces, solve_lu, tangent_row
 from .grasp import AT_BOUND, IDLE, TINY, exact_value
-from .kkt import chart_rows, conditions_row, layout, solve_held
+from .kkt import chart_rows, conditions_row, layout, points_above, solve_held
 from .search import EPS_COARSE, FAR_GTOL, LOW_SPAN, MINIMA_SPAN, valley
 
 #: Radii (relative to Q; the first is replaced by FIRST_RING sqrt(tol)) of the rings of
@@ -602,6 +602,10 @@ def _refine(gr, S, tol, hull):
             dirs = normals[bad[far]]
             (fn, fr), values, Ws = support_forces(gr, dirs, np.concatenate(S.duals))
             new.append(batch.add(fn, fr))
+            # and exact ones above the facets (the support points lie within about
+            # SUPPORT_LEVELS[-1] f_max of the boundary: too far to close a fine bracket)
+            ex, done = points_above(gr, Ws, SUPPORT_LEVELS[-1], centroids[bad[far]], CHART_STEPS, CHART_SWITCHES)
+            new.append(ex[done])
             S.duals.append(Ws)
             known = np.array([o.W[:3] for o in S.optima]).reshape(-1, 3)
             away = (dirs @ known.T).max(axis=1, initial=-1.0) < np.cos(NEAR_ANGLE)

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...compiled import kernel
+from ...frames import tangent_basis
 from .dual import smoothed_shares, solve_lu
 from .grasp import AT_BOUND, FREE, IDLE, TINY, exact_value
 
@@ -647,6 +648,19 @@ def _feasible_row(mu, f_max, l1, kind, stick, X, fns):
             if not np.sqrt(nw) <= mu * max(fns[i], 0.0) * (1 + tol) + tol * f_max:
                 return False
     return not l1 or total <= f_max * (1 + tol)
+
+
+def points_above(gr, W, eps, targets, max_iter, switches):
+    """Exact boundary points of W_int above ``targets`` (k, 3) along the unit u of the
+    smoothed dual points W (k, 6) (smoothing eps): the net force's coordinates across u
+    prescribed at the targets' (mode "chart" in the basis `frames.tangent_basis` of u),
+    from the finger states read off W (`_start_rows`), by `chart_rows`. Returns the points
+    (k, 3) and which rows gave one (k,) bool."""
+    W = np.ascontiguousarray(W, dtype=float)
+    kind, stick, X = _start_rows(gr.G, gr.pin_w, gr.mu, gr.f_max, gr.l1, W, float(eps), np.ascontiguousarray(W[:, :3]))
+    B = tangent_basis(W[:, :3])
+    fx = np.concatenate([B[:, :, 0], B[:, :, 1], np.einsum("kc,kcj->kj", targets, B)], axis=1)
+    return chart_rows(gr.G, gr.GtG, gr.pin_w, gr.mu, gr.f_max, gr.l1, kind, stick, X, fx, int(max_iter), int(switches))
 
 
 @kernel
