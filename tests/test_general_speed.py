@@ -365,6 +365,32 @@ def test_solve_with_held_rows_against_dense_solve():
     assert not kkt.solve_held(J[0], B[0], X[0], *scratch)
 
 
+def test_isolation_is_the_svds_whatever_decides_it():
+    # Jacobians whose kept blocks (by random finger states) have known singular values
+    # from well above to well below ISOLATED_SV: the certificate's answers and the SVD's
+    # fallback together give what an SVD of every kept block gives
+    rng = np.random.default_rng(17)
+    gr = random_grasp(rng, 4)
+    K, n = 40, kkt.layout(gr.m)
+    kind = rng.choice([FREE, IDLE, AT_BOUND], size=(K, gr.m))
+    stick = rng.random((K, gr.m)) < 0.5
+    stk, pin_phi, pin_w = kkt.masks(gr, kind, stick)
+    keep = np.concatenate([np.ones((K, 7), dtype=bool), np.zeros((K, 1), dtype=bool), ~pin_phi,
+                           ~pin_w.reshape(K, -1)], axis=1)
+    J = rng.normal(size=(K, n, n))
+    spread = 10.0 ** rng.uniform(-9, -3, size=K)
+    want = np.zeros(K, dtype=bool)
+    for k in range(K):
+        idx = np.flatnonzero(keep[k])
+        U, _ = np.linalg.qr(rng.normal(size=(len(idx), len(idx))))
+        V, _ = np.linalg.qr(rng.normal(size=(len(idx), len(idx))))
+        J[k][np.ix_(idx, idx)] = (U * np.geomspace(1.0, spread[k], len(idx))) @ V.T
+        sv = np.linalg.svd(J[k][np.ix_(idx, idx)], compute_uv=False)
+        want[k] = sv[-1] > kkt.ISOLATED_SV * sv[0]
+    assert want.any() and not want.all()
+    assert np.array_equal(kkt._isolated(gr, kind, stick, J), want)
+
+
 @pytest.mark.parametrize("l1", [False, True])
 def test_boundary_expansion_is_of_the_second_order(l1):
     # the expansion about a minimiser against exact boundary points of the same structure:
