@@ -11,7 +11,7 @@ pad clips them into padded ``(N, C, 2)`` pieces (``polygon`` form), so the displ
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.optimize import brentq
@@ -99,12 +99,15 @@ class ContactPieces:
         The object face each piece lies on.
     u : (N, 3) float
         ``(a, b, c)`` of the displacement ``u = a + b x + c y`` on each piece, m.
+    moments : (N, 6) float or None
+        ``integrate.moments`` of the pieces (m^2 to m^4), as the press integrated them.
     """
 
     polygons: np.ndarray
     counts: np.ndarray
     faces: np.ndarray
     u: np.ndarray
+    moments: np.ndarray | None = None
 
 
 def face_table(patch: Patch) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -213,9 +216,35 @@ def press_pad(
     touch, pressed = placement.place(mesh, o, frame, pad, h_max, start=start, travel=travel)
     if touch is None:
         return _no_contact(o, frame, pad)
+    return pressed_patch(mesh, o, frame, pad, touch, pressed, h_max, press=press, stiffness=stiffness, f_max=f_max)
 
+
+def pressed_patch(mesh: PreparedMesh, o, frame, pad: pads.PadShape, touch: float, pressed: Projected,
+                  h_max: float, *, press: str = "depth", stiffness: float | None = None,
+                  f_max: float | None = None, torsion: bool = True, regions=adjacency.regions) -> Patch:
+    """``press_pad`` after placement: the patch of a pad pressed from its first touch.
+
+    Parameters
+    ----------
+    o : (3,) float
+    frame : (3, 3) float
+        Rows ``n, t1, t2``.
+    touch : float
+        Depth ``z`` of the first touch (``placement.place``).
+    pressed : Projected
+        Facing faces, sorted, among them every face that meets the pad's prism from
+        ``touch`` to ``touch + h_max``; more faces add nothing unless they reach shallower
+        than ``touch`` within the pad.
+    h_max, press, stiffness, f_max
+        As ``press_pad``.
+    torsion : bool
+        Integrate ``e_n``; without, it is NaN (``with_e_n`` adds it).
+    regions : callable
+        ``adjacency.regions``, or a function giving its labels (a memo of it).
+    """
     pieces, counts, parent = pads.clip(pressed.triangles, pad)
-    pieces, counts, parent, labelled = _visible(mesh, pressed, pieces, counts, parent, touch + h_max, frame, o, pad)
+    pieces, counts, parent, labelled = _visible(mesh, pressed, pieces, counts, parent, touch + h_max, frame, o, pad,
+                                                regions)
     if len(parent) == 0:
         return _no_contact(o, frame, pad)
 
@@ -227,7 +256,8 @@ def press_pad(
         if excess(h_max) > 0.0:
             depth = brentq(excess, 0.0, h_max, xtol=1e-15, rtol=1e-13)
 
-    area, volume, cop, e_n, faces, kept = _integrals(pressed, pieces, counts, parent, touch, depth, full=True)
+    area, volume, cop, e_n, faces, kept = _integrals(pressed, pieces, counts, parent, touch, depth, full=True,
+                                                     torsion=torsion)
     if not volume > 0.0:
         return _no_contact(o, frame, pad)
     if depth == h_max:
@@ -252,7 +282,8 @@ def press_pad(
     )
 
 
-def _visible(mesh, pressed: Projected, pieces, counts, parent, z_limit, frame, origin, pad):
+def _visible(mesh, pressed: Projected, pieces, counts, parent, z_limit, frame, origin, pad,
+             regions=adjacency.regions):
     """Drop pieces above no pressed surface, and the parts hidden behind nearer surface.
 
     Pieces of one region of facing faces never overlap unless the surface folds back
@@ -260,7 +291,8 @@ def _visible(mesh, pressed: Projected, pieces, counts, parent, z_limit, frame, o
     the pad); two regions may lie one behind the other. Only then is the (slow, exact)
     hidden-surface removal run.
 
-    Returns the kept pieces, and the pressed faces (sorted) with their region labels.
+    Returns the kept pieces, and the pressed faces (sorted) with their region labels (by
+    ``regions``: ``adjacency.regions`` or a memo of it).
     """
     lowest = placement.lowest_depths(pressed.plane, parent, pieces, counts)
     rows = lowest < z_limit
@@ -268,7 +300,7 @@ def _visible(mesh, pressed: Projected, pieces, counts, parent, z_limit, frame, o
     faces = _faces_of(pressed, parent)
     if len(faces) == 0:
         return pieces, counts, parent, (faces, np.zeros(0, dtype=np.int64))
-    labels = adjacency.regions(*mesh.adjacency, faces)
+    labels = regions(*mesh.adjacency, faces)
     several = labels.max() > 0
     if several or _folds(mesh, faces, frame, origin, z_limit):
         # faces that face away hide what lies behind them too (folds of defective scans)
@@ -293,8 +325,9 @@ def _folds(mesh, faces, frame, origin, z_limit) -> bool:
     return bool(np.any(z < z_limit))
 
 
-def _integrals(pressed: Projected, pieces, counts, parent, touch, depth, full=False):
-    """Area, volume, centre of pressure (pad coordinates) and ``e_n`` at a press depth."""
+def _integrals(pressed: Projected, pieces, counts, parent, touch, depth, full=False, torsion=True):
+    """Area, volume, centre of pressure (pad coordinates) and ``e_n`` (NaN without
+    ``torsion``) at a press depth."""
     plane = pressed.plane[parent]
     # u = a + b x + c y on each piece
     a, b, c = touch + depth - plane[:, 0], -plane[:, 1], -plane[:, 2]
@@ -308,13 +341,29 @@ def _integrals(pressed: Projected, pieces, counts, parent, touch, depth, full=Fa
         return 0.0, 0.0, np.full(3, np.nan), 0.0, np.zeros(0, dtype=np.int64), None
     mz = (touch + depth) * total - u2
     cop = np.array([mx, my, mz]) / total
-    radial = integrate.radial_moments(cut, n_cut, cop[:2])
-    shifted = a + b * cop[0] + c * cop[1]
-    torsion = float(np.sum(shifted * radial[:, 0] + b * radial[:, 1] + c * radial[:, 2]))
+    e_n = _torsion(cut, n_cut, a, b, c, cop[:2]) / total if torsion else np.nan
     faces = _faces_of(pressed, parent[alive])
     kept = ContactPieces(cut[alive], n_cut[alive], pressed.faces[parent[alive]],
-                         np.stack([a, b, c], axis=1)[alive])
-    return area, total, cop, torsion / total, faces, kept
+                         np.stack([a, b, c], axis=1)[alive], m[alive])
+    return area, total, cop, e_n, faces, kept
+
+
+def _torsion(polygons, counts, a, b, c, cop) -> float:
+    """``integral(|r - cop| u dA)`` over pieces with ``u = a + b x + c y`` (``e_n`` times the
+    volume), ``cop`` (2,) in pad coordinates."""
+    radial = integrate.radial_moments(polygons, counts, cop)
+    shifted = a + b * cop[0] + c * cop[1]
+    return float(np.sum(shifted * radial[:, 0] + b * radial[:, 1] + c * radial[:, 2]))
+
+
+def with_e_n(patch: Patch) -> Patch:
+    """A patch pressed without ``torsion`` (``pressed_patch``), with its ``e_n``: the pressed
+    one's to rounding."""
+    if not patch.in_contact:
+        return patch
+    p = patch.pieces
+    cop = patch.frame[1:] @ (patch.cop - patch.origin)
+    return replace(patch, e_n=_torsion(p.polygons, p.counts, p.u[:, 0], p.u[:, 1], p.u[:, 2], cop) / patch.volume)
 
 
 @kernel
