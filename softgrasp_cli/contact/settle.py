@@ -3,8 +3,9 @@
 docs/quality.md, "Settled contact". The pads stay where the grasp put them; the object moves
 by ``X -> c + R (X - c) + t`` about its centre of mass ``c``, in the object frame as placed
 (the *world* here). Moving the object is moving each pad by the inverse, so every state is
-pressed afresh by ``patch.press_pad`` and its integrals stay exact; depth mode keeps each
-pad's pressed plane fixed in the world, force mode each pad's force at its target.
+pressed afresh and its integrals stay exact; depth mode keeps each pad's pressed plane fixed
+in the world (``plane_press``: ``press_pad``'s patch without its search for the touch), force
+mode each pad's force at its target (``patch.press_pad``).
 
 The unknowns are the motions along the wrenches the pads' normal pressures can exert (for two
 opposed pads: the translation along the closing axis and the rotations about the two axes of
@@ -28,10 +29,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import tolerances
-from . import integrate, pads, placement
-from ..frames import pad_frame
+from . import integrate, pads
+from ..compiled import kernel
+from ..frames import cross_rows
 from .mesh import PreparedMesh
-from .patch import Patch, press_pad
+from .patch import Patch, press_pad, with_e_n
+from .plane_press import RegionMemo, press_to_plane
 
 #: Newton steps before the search gives up (``settle_not_converged``); a grasp that settles
 #: takes 2 to 6.
@@ -79,14 +82,6 @@ HOLD = 0.25
 #: pad leaves it, the energy still falling that way.
 KINK = 0.05
 
-#: Where the first touch may move to in a step: the faces where ``u`` came within twice the
-#: step's pad-corner travel and this fraction of h_max of its largest.
-NEAR = 0.05
-
-#: A pad's pressed plane is where depth mode keeps it when within this fraction of h_max;
-#: beyond, it is pressed again to the plane (the forces then differ by under 1e-12).
-PLANE = 1e-12
-
 
 @dataclass(frozen=True, slots=True)
 class Press:
@@ -113,7 +108,8 @@ class Settled:
     Attributes
     ----------
     patches : tuple of Patch
-        Object frame, at the settled pose (the given patches when it does not settle).
+        Object frame, at the settled pose; where the search stopped when it does not settle
+        (there ``e_n`` may be NaN: the search presses without it).
     normals, t1 : (m, 3) float
         Each pad's pressing direction and first axis, object frame.
     rotation : (3, 3) float
@@ -175,7 +171,7 @@ def pressure_wrench(points, normals, forces, center) -> np.ndarray:
     """(6,) net force and moment about ``center`` of normal forces ``forces`` along
     ``normals`` at ``points`` (object frame, m, N)."""
     f = np.asarray(forces, float)[:, None] * np.asarray(normals, float)
-    return np.concatenate([f.sum(axis=0), np.cross(np.asarray(points, float) - center, f).sum(axis=0)])
+    return np.concatenate([f.sum(axis=0), cross_rows(np.asarray(points, float) - center, f).sum(axis=0)])
 
 
 def settle(mesh: PreparedMesh, patches, presses, center, *, h_max: float, press: str = "depth",
@@ -295,18 +291,21 @@ def energy(patches) -> float:
     return sum(_energy(p.pieces.u, _moments(p)) for p in patches)
 
 
-def _energy(u, moments) -> float:
+@kernel
+def _energy(u, moments):
     """``(1/2) integral(u^2 dA)`` over pieces with ``u = a + b x + c y`` and moments (6, N)."""
-    a, b, c = u[:, 0], u[:, 1], u[:, 2]
-    area, sx, sy, sxx, sxy, syy = moments
-    return 0.5 * float(np.sum(a * a * area + 2.0 * a * (b * sx + c * sy)
-                              + b * b * sxx + 2.0 * b * c * sxy + c * c * syy))
+    total = 0.0
+    for j in range(len(u)):
+        a, b, c = u[j, 0], u[j, 1], u[j, 2]
+        total += (a * a * moments[0, j] + 2.0 * a * (b * moments[1, j] + c * moments[2, j])
+                  + b * b * moments[3, j] + 2.0 * b * c * moments[4, j] + c * c * moments[5, j])
+    return 0.5 * total
 
 
 def _moments(patch: Patch) -> np.ndarray:
     """(6, N) area moments ``[A, Sx, Sy, Sxx, Sxy, Syy]`` of a patch's pieces."""
     p = patch.pieces
-    return integrate.moments(p.polygons, p.counts).T
+    return (p.moments if p.moments is not None else integrate.moments(p.polygons, p.counts)).T
 
 
 def _descend(world: "_World", state: "_State", to_minimum: bool = False) -> tuple["_State | Settled", int]:
@@ -328,9 +327,7 @@ def _descend(world: "_World", state: "_State", to_minimum: bool = False) -> tupl
     ``LETTING_GO``, or a pad's force vanishing within ``KINK`` of travel), the rotation bound
     or a pad's travel in the way.
     """
-    twists = world.scale[:, None] * world.basis
-    whiten = np.linalg.qr(world.corner_arms @ twists, mode="r")
-    to_twist = twists @ np.linalg.inv(whiten)  # unit corner motion -> world twist
+    to_twist = world.to_twist
     squeeze0 = sum(p.volume for p in world.patches)  # as placed
     e = world.energy(state.patches)
     keep, floor, res = None, 0.0, np.inf
@@ -406,8 +403,7 @@ def _descend(world: "_World", state: "_State", to_minimum: bool = False) -> tupl
 def _curvature(world: "_World", state: "_State") -> float:
     """Least curvature of ``E`` (minus the symmetric part of the normal wrench's Jacobian)
     over the motions the pressures resist, in squeeze per ``h_max`` of corner travel."""
-    twists = world.scale[:, None] * world.basis
-    to_twist = twists @ np.linalg.inv(np.linalg.qr(world.corner_arms @ twists, mode="r"))
+    to_twist = world.to_twist
     w, squeeze = world.wrench(state)
     jac, rates = world.jacobian(state)
     unit = ((jac * world.scale[:, None] - np.outer(w, rates.sum(axis=0))) / squeeze) @ to_twist
@@ -425,15 +421,7 @@ def energy_gradient(world: "_World", state: "_State") -> np.ndarray:
     normal pressures' wrench and, where the surface slopes under a pad, the tangential part
     the pad's friction holds."""
     c = world.center + state.translation
-    out = np.zeros(6)
-    for k, patch in enumerate(state.patches):
-        ((g0, gx, gy), *_), moments = world.local(k, patch, c)
-        p = patch.pieces
-        a, b, cc = p.u[:, 0], p.u[:, 1], p.u[:, 2]
-        area, sx, sy, sxx, sxy, syy = moments
-        out -= ((a * area + b * sx + cc * sy) @ g0 + (a * sx + b * sxx + cc * sxy) @ gx
-                + (a * sy + b * sxy + cc * syy) @ gy)
-    return out
+    return -sum(world.local(k, patch, c)[0][5] for k, patch in enumerate(state.patches))
 
 
 @dataclass(frozen=True, slots=True)
@@ -483,12 +471,17 @@ class _World:
         self.size = max(float(np.max(np.linalg.norm(np.concatenate(corners) - center, axis=1))), tolerances.TINY)
         self.scale = np.concatenate([np.ones(3), np.full(3, 1.0 / self.size)])
         self.basis = self._unknowns()
+        self.twists = self.scale[:, None] * self.basis  # the unknowns as twists (dt, d omega)
         # how a twist (dt, d omega) moves each pad's corners along its normal
         self.corner_arms = np.concatenate([
-            np.hstack([np.broadcast_to(f[0], (4, 3)), np.cross(xyz - center, f[0])])
+            np.hstack([np.broadcast_to(f[0], (4, 3)), cross_rows(xyz - center, f[0])])
             for f, xyz in zip(self.frames, corners)])
+        # the unknowns rescaled to unit corner motion: R of the QR of the corners' motions
+        self.whiten = np.linalg.qr(self.corner_arms @ self.twists, mode="r")
+        self.to_twist = self.twists @ np.linalg.inv(self.whiten)  # unit corner motion -> world twist
         # each patch's moments and first-order terms, once: several stages ask at a state
         self._memo, self._jacobian = {}, (None, None)
+        self.regions = [RegionMemo() for _ in patches]  # per pad: its pressed faces' regions, last seen
 
     def moments(self, patch: Patch) -> np.ndarray:
         """(6, N) ``_moments`` of a patch, once per patch."""
@@ -503,7 +496,9 @@ class _World:
         hit = self._memo[id(patch)]
         if hit[2] is None or not np.array_equal(hit[2], c):
             n, t1, t2 = self.frames[k]
-            hit[2:] = [np.array(c), _first_order(patch, n, t1, t2, self.origins[k], _plane(patch), c, moments)]
+            # a force-mode pad pressed h_max beyond its first touch follows that touch
+            deep = _deepest(patch)[0] if self.follows[k] and patch.depth >= self.h_max else -1
+            hit[2:] = [np.array(c), _first_order(patch, n, t1, t2, self.origins[k], _plane(patch), c, moments, deep)]
         return hit[3], moments
 
     def energy(self, patches) -> float:
@@ -523,7 +518,7 @@ class _World:
         """(6, r) orthonormal basis of the scaled pressure wrenches (force, moment / size)."""
         n, t1, t2 = self.frames[:, 0], self.frames[:, 1], self.frames[:, 2]
         zero = np.zeros_like(n)
-        arm = np.cross(self.origins - self.center, n) / self.size
+        arm = cross_rows(self.origins - self.center, n) / self.size
         rows = np.concatenate([np.hstack([n, arm]), np.hstack([zero, t1]), np.hstack([zero, t2])])
         _, s, vt = np.linalg.svd(rows)
         return vt[s > SPAN * s[0]].T
@@ -542,13 +537,11 @@ class _World:
         along ``balance`` (6, k); by default along the range of the Jacobian, the directions
         where the pressures resist a motion."""
         w, squeeze = self.wrench(state)
-        twists = self.scale[:, None] * self.basis  # the unknowns as twists (dt, d omega)
+        twists, whiten = self.twists, self.whiten
         jac, rates = self.jacobian(state)
         grow = rates.sum(axis=0)
         # the residual is the wrench over the squeeze, which moves too
         a = ((jac * self.scale[:, None] - np.outer(w, grow)) / squeeze) @ twists
-        corners = self.corner_arms @ twists
-        whiten = np.linalg.qr(corners, mode="r")
         unit = np.linalg.solve(whiten.T, a.T).T  # per unit corner motion
         if balance is None:
             u, sigma, _ = np.linalg.svd(unit, full_matrices=False)
@@ -565,25 +558,20 @@ class _World:
         if self._jacobian[0] is state:  # the stages ask again at the state they end on
             return self._jacobian[1]
         c = self.center + state.translation
-        jac = np.zeros((6, 6))
-        net, rates = np.zeros(3), np.zeros((len(state.patches), 6))
+        m = len(state.patches)
+        i0s, ixs, iys = np.empty((m, 6)), np.empty((m, 6)), np.empty((m, 6))
         for k, patch in enumerate(state.patches):
-            n, t1, t2 = self.frames[k]
-            o = self.origins[k]
-            ((g0, gx, gy), i0, ix, iy, mom), _ = self.local(k, patch, c)
+            (g_deep, i0, ix, iy, mom, _), _ = self.local(k, patch, c)
             if self.follows[k]:
                 if patch.depth < self.h_max:
                     shift = -i0 / mom[0]  # the pad follows to keep its force
                 else:  # pressed h_max beyond its first touch, which moves
-                    j, x, y = _deepest(patch)
-                    shift = g0[j] + gx[j] * x + gy[j] * y
+                    _, x, y = _deepest(patch)
+                    shift = g_deep[0] + g_deep[1] * x + g_deep[2] * y
                 i0, ix, iy = i0 + mom[0] * shift, ix + mom[1] * shift, iy + mom[2] * shift
-            jac[:3] += np.outer(n, i0)
-            jac[3:] += (np.outer(np.cross(o - c, n), i0) + np.outer(np.cross(t1, n), ix)
-                        + np.outer(np.cross(t2, n), iy))
-            net += patch.volume * n
-            rates[k] = i0
-        jac[3:, :3] += _hat(net)  # the moment's centre moves with the object
+            i0s[k], ixs[k], iys[k] = i0, ix, iy
+        volumes = np.array([p.volume for p in state.patches])
+        jac, rates = _wrench_jacobian(self.frames, self.origins, c, volumes, i0s, ixs, iys), i0s
         self._jacobian = (state, (jac, rates))
         return jac, rates
 
@@ -595,94 +583,128 @@ class _World:
         if angle > tolerances.SETTLE_ROTATION:
             return None, (f"the object would turn by {np.degrees(angle):.3g} degrees (more than "
                           f"{np.degrees(tolerances.SETTLE_ROTATION):.3g})")
-        out, reach = [], float(np.max(np.abs(self.corner_arms @ step)))
-        for k, patch in enumerate(state.patches):
-            pressed = self._press(k, r, t, patch, reach)
+        out = []
+        for k in range(len(state.patches)):
+            pressed = self._press(k, r, t)
             if pressed is None:
                 return None, f"finger {k + 1} would lose contact or close beyond its travel"
             out.append(pressed)
         return _State(r, t, tuple(out)), None
 
-    def _press(self, k, r, t, previous: Patch, reach: float) -> Patch | None:
-        """Pad ``k`` pressed against the object moved by ``(r, t)``, object frame, a step
-        that moves the pads' corners by at most ``reach`` (m) from ``previous``."""
-        n, t1, _ = self.frames[k]
+    def _press(self, k, r, t) -> Patch | None:
+        """Pad ``k`` pressed against the object moved by ``(r, t)``, object frame."""
         o = self.center + r.T @ (self.origins[k] - self.center - t)
-        normal, axis = r.T @ n, r.T @ t1
+        frame = self.frames[k] @ r  # rows R^T n, R^T t1, R^T t2
         limits = self.presses[k]
-        kw = dict(pad_axis=axis, start=limits.start, travel=limits.travel)
         if self.follows[k]:
-            patch = press_pad(self.mesh, o, normal, limits.pad, self.h_max, press="force",
-                              stiffness=self.stiffness, f_max=self.f_max, **kw)
+            patch = press_pad(self.mesh, o, frame[0], limits.pad, self.h_max, press="force", stiffness=self.stiffness,
+                              f_max=self.f_max, pad_axis=frame[1], start=limits.start, travel=limits.travel)
             return patch if patch.in_contact else None
-        plane = self.planes[k]
-        # the first touch at the new pose, on the faces the pad pressed last where they came
-        # near its deepest (press_pad finds the true one; where it lies elsewhere, the pad is
-        # pressed again below)
-        seen = placement.project(self.mesh, _near_deepest(previous, 2.0 * reach + NEAR * self.h_max), o,
-                                 pad_frame(normal, axis))
-        guess = placement.first_touch(seen, limits.pad, -np.inf if limits.start is None else limits.start)
-        depth = plane - guess if guess is not None else self.h_max
-        patch = press_pad(self.mesh, o, normal, limits.pad, depth if depth > 0.0 else self.h_max, **kw)
-        if not patch.in_contact:
-            return None
-        touch = patch.touch - patch.frame[0] @ patch.origin
-        if abs(touch + patch.depth - plane) > PLANE * self.h_max:
-            if not plane - touch > 0.0:
-                return None
-            patch = press_pad(self.mesh, o, normal, limits.pad, plane - touch, **kw)
-        return patch if patch.in_contact else None
+        # the pressed plane is known: press_pad's patch without its search for the touch
+        return press_to_plane(self.mesh, o, frame, limits.pad, self.planes[k], start=limits.start,
+                              travel=limits.travel, torsion=False, regions=self.regions[k])
 
     def result(self, state: _State, res: float, iterations: int, failure: str | None = None,
                twists_out: bool = False) -> Settled:
         normals = self.frames[:, 0] @ state.rotation  # rows R^T n
         t1 = self.frames[:, 1] @ state.rotation
-        return Settled(state.patches, normals, t1, state.rotation, state.translation, res, iterations,
+        # e_n is only judged where the object rests: the search pressed without it
+        patches = state.patches if failure else tuple(with_e_n(p) if np.isnan(p.e_n) else p for p in state.patches)
+        return Settled(patches, normals, t1, state.rotation, state.translation, res, iterations,
                        failure, twists_out)
 
 
-def _first_order(patch: Patch, n, t1, t2, o, plane, c, moments):
+def _first_order(patch: Patch, n, t1, t2, o, plane, c, moments, deep: int = -1):
     """Derivatives (6-vectors, by a world twist ``(dt, d omega)`` about ``c``) of
-    ``integral(u)``, ``integral(x u)`` and ``integral(y u)`` over a patch, the pieces'
-    ``(G0, Gx, Gy)`` (``du = -(G0 + Gx x + Gy y) . twist``) and the patch's area moments
-    ``[A, Sx, Sy]``.
+    ``integral(u)``, ``integral(x u)`` and ``integral(y u)`` over a patch, ``(G0, Gx, Gy)``
+    of its piece ``deep`` (``du = -(G0 + Gx x + Gy y) . twist``; zeros for -1), the patch's
+    area moments ``[A, Sx, Sy]`` and ``integral(u m dA)`` (as a twist's dual: ``-dE / d twist``).
 
     A surface point at pad coordinates ``(x, y)`` is ``X = o + x t1 + y t2 + z n`` with
     ``z = plane - u``; moving it by ``dX`` changes ``u`` by ``-m . dX``, ``m = n + b t1 + c t2``
     the face's normal scaled to ``m . n = 1``.
     """
-    p = patch.pieces
-    a, b, cc = p.u[:, 0], p.u[:, 1], p.u[:, 2]
-    # expanded over fixed 6-vectors (no cross product per piece), with r = o - c:
+    return _first_order_terms(patch.pieces.u, float(plane), np.array([n, t1, t2]),
+                              np.asarray(o - c, dtype=np.float64), moments, deep)
+
+
+@kernel
+def _cross(a, b):
+    """``a x b`` of two (3,) vectors."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+@kernel
+def _first_order_terms(u, plane, frame, r, moments, deep):
+    """``_first_order``: piece ``deep``'s rows ``G0, Gx, Gy`` (3, 6), the integrals'
+    derivatives, the moments' sums ``[A, Sx, Sy]`` and the pull
+    ``integral(u (G0 + Gx x + Gy y) dA)``, for ``u`` (N, 3), the pad's frame rows
+    ``n, t1, t2``, ``r = o - c`` and the pieces' moments (6, N)."""
+    # expanded over fixed 6-vectors (no cross product per piece):
     # G0 = (n, r x n) + b (t1, r x t1) + c (t2, r x t2) + (plane - a)(b (0, n x t1) + c (0, n x t2)),
-    # Gx = (0, (t1 - b n) x m), Gy = (0, (t2 - c n) x m)
-    frame = np.array([n, t1, t2])
+    # Gx = (0, (t1 - b n) x m), Gy = (0, (t2 - c n) x m), m = n + b t1 + c t2
     basis = np.zeros((6, 6))
-    basis[:3, :3], basis[:3, 3:] = frame, np.cross(o - c, frame)
-    basis[3:, 3:] = np.cross(frame[[0, 0, 1]], frame[[1, 2, 2]])
-    ones, nil, depth = np.ones_like(a), np.zeros_like(a), plane - a
-    g0 = np.stack([ones, b, cc, depth * b, depth * cc, nil], axis=1) @ basis
-    gx = np.stack([nil, nil, nil, -(1.0 + b * b), -b * cc, cc], axis=1) @ basis
-    gy = np.stack([nil, nil, nil, -b * cc, -(1.0 + cc * cc), -b], axis=1) @ basis
-    area, sx, sy, sxx, sxy, syy = moments
-    i0 = -(area @ g0 + sx @ gx + sy @ gy)
-    ix = -(sx @ g0 + sxx @ gx + sxy @ gy)
-    iy = -(sy @ g0 + sxy @ gx + syy @ gy)
-    return (g0, gx, gy), i0, ix, iy, np.array([area.sum(), sx.sum(), sy.sum()])
+    for i in range(3):
+        basis[i, :3] = frame[i]
+        basis[i, 3:] = _cross(r, frame[i])
+    basis[3, 3:] = _cross(frame[0], frame[1])
+    basis[4, 3:] = _cross(frame[0], frame[2])
+    basis[5, 3:] = _cross(frame[1], frame[2])
+    g_deep = np.zeros((3, 6))
+    g0, gx, gy = np.empty(6), np.empty(6), np.empty(6)
+    i0, ix, iy, sums, pull = np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(3), np.zeros(6)
+    for j in range(len(u)):
+        a, b, c = u[j, 0], u[j, 1], u[j, 2]
+        depth = plane - a
+        area, sx, sy, sxx, sxy, syy = (moments[0, j], moments[1, j], moments[2, j], moments[3, j],
+                                       moments[4, j], moments[5, j])
+        sums[0] += area
+        sums[1] += sx
+        sums[2] += sy
+        for q in range(6):
+            g0[q] = (basis[0, q] + b * basis[1, q] + c * basis[2, q] + depth * b * basis[3, q]
+                     + depth * c * basis[4, q])
+            gx[q] = -(1.0 + b * b) * basis[3, q] - b * c * basis[4, q] + c * basis[5, q]
+            gy[q] = -b * c * basis[3, q] - (1.0 + c * c) * basis[4, q] - b * basis[5, q]
+            i0[q] -= area * g0[q] + sx * gx[q] + sy * gy[q]
+            ix[q] -= sx * g0[q] + sxx * gx[q] + sxy * gy[q]
+            iy[q] -= sy * g0[q] + sxy * gx[q] + syy * gy[q]
+            pull[q] += ((a * area + b * sx + c * sy) * g0[q] + (a * sx + b * sxx + c * sxy) * gx[q]
+                        + (a * sy + b * sxy + c * syy) * gy[q])
+        if j == deep:
+            g_deep[0, :] = g0
+            g_deep[1, :] = gx
+            g_deep[2, :] = gy
+    return g_deep, i0, ix, iy, sums, pull
+
+
+@kernel
+def _wrench_jacobian(frames, origins, c, volumes, i0, ix, iy):
+    """(6, 6) ``jacobian`` from each pad's frame (m, 3, 3), point (m, 3), force over the
+    stiffness (m,) and its integrals' derivatives (m, 6 each)."""
+    jac = np.zeros((6, 6))
+    net = np.zeros(3)
+    for k in range(len(volumes)):
+        n, t1, t2 = frames[k, 0], frames[k, 1], frames[k, 2]
+        arm, a1, a2 = _cross(origins[k] - c, n), _cross(t1, n), _cross(t2, n)
+        for i in range(3):
+            for q in range(6):
+                jac[i, q] += n[i] * i0[k, q]
+                jac[3 + i, q] += arm[i] * i0[k, q] + a1[i] * ix[k, q] + a2[i] * iy[k, q]
+            net[i] += volumes[k] * n[i]
+    # the moment's centre moves with the object: + hat(net)
+    jac[3, 1] -= net[2]
+    jac[3, 2] += net[1]
+    jac[4, 0] += net[2]
+    jac[4, 2] -= net[0]
+    jac[5, 0] -= net[1]
+    jac[5, 1] += net[0]
+    return jac
 
 
 def _plane(patch: Patch) -> float:
     """Pad-coordinate depth of a patch's pressed plane."""
     return patch.touch - patch.frame[0] @ patch.origin + patch.depth
-
-
-def _near_deepest(patch: Patch, margin: float) -> np.ndarray:
-    """Sorted faces of a patch where ``u`` comes within ``margin`` (m) of its largest."""
-    p = patch.pieces
-    live = np.arange(p.polygons.shape[1])[None, :] < p.counts[:, None]
-    u = p.u[:, 0:1] + p.u[:, 1:2] * p.polygons[..., 0] + p.u[:, 2:3] * p.polygons[..., 1]
-    top = np.max(np.where(live, u, -np.inf), axis=1)
-    return np.unique(p.faces[top >= top.max() - margin])
 
 
 def _deepest(patch: Patch) -> tuple[int, float, float]:
