@@ -206,12 +206,17 @@ def _region_labels(indptr, indices, members):
     """Labels numbered by each region's first member (scipy's ``connected_components``
     order), by union-find over the members' neighbour lists."""
     k = len(members)
+    # each member's position by face id, looked up instead of searched for per neighbour;
+    # left uninitialised elsewhere (no pass over the whole mesh): a hit is checked
+    position = np.empty(len(indptr) - 1, dtype=np.int64)
+    for i in range(k):
+        position[members[i]] = i
     root = np.arange(k)
     for i in range(k):
         face = members[i]
         for e in range(indptr[face], indptr[face + 1]):
-            j = np.searchsorted(members, indices[e])
-            if j < k and members[j] == indices[e]:
+            j = position[indices[e]]
+            if 0 <= j < k and members[j] == indices[e]:
                 a, b = i, j
                 while root[a] != a:
                     a = root[a]
