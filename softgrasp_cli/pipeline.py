@@ -18,7 +18,7 @@ import numpy as np
 from .contact import pads
 from .contact.gripper import Gripper, pad_corners, placements
 from .contact.mesh import MeshError, PreparedMesh, implausible, load_mesh
-from .contact.patch import Patch, press_pad
+from .contact.patch import Patch, press_pad, with_e_n
 from .contact.placement import touch_along_path
 from .contact.settle import Press, Settled, settle
 from .errors import OutOfRange, WorkerLost
@@ -169,7 +169,7 @@ def contact_patches(scene: Scene, candidate: Candidate) -> list[tuple[Patch, np.
         pad = pad_shape(contact.pad) if contact.pad is not None else scene.pad
         patch = press_pad(
             scene.mesh, contact.point, contact.normal, pad, c.h_max,
-            pad_axis=contact.pad_axis, press=c.press, stiffness=c.stiffness, f_max=c.f_max,
+            pad_axis=contact.pad_axis, press=c.press, stiffness=c.stiffness, f_max=c.f_max, torsion=not c.settle,
         )
         frame = pad_frame(contact.normal, contact.pad_axis)
         out.append((patch, frame[0], frame[1]))
@@ -203,6 +203,7 @@ def pose_patches(scene: Scene, candidate: Candidate) -> tuple[list[tuple[Patch, 
             patch = press_pad(
                 mesh, place.point, place.normal, finger.pad, c.h_max, pad_axis=place.pad_axis,
                 press=c.press, stiffness=c.stiffness, f_max=c.f_max, start=0.0, travel=place.travel,
+                torsion=not c.settle,
             )
             out.append((patch, place.normal, place.pad_axis))
             closed = patch.touch - place.normal @ place.point if patch.in_contact else place.travel
@@ -236,7 +237,7 @@ def _press_along_path(mesh, finger, place, c) -> tuple[Patch, np.ndarray]:
                          start=0.0, travel=0.0), frame
     patch = press_pad(
         mesh, frame[:3, 3], frame[:3, 2], finger.pad, c.h_max, pad_axis=frame[:3, 0],
-        press=c.press, stiffness=c.stiffness, f_max=c.f_max, start=0.0, travel=PATH_SLIDE,
+        press=c.press, stiffness=c.stiffness, f_max=c.f_max, start=0.0, travel=PATH_SLIDE, torsion=not c.settle,
     )
     return patch, frame
 
@@ -351,6 +352,10 @@ def settle_grasp(scene: Scene, candidate: Candidate, patches) -> tuple[list, Set
                      press=c.press, stiffness=c.stiffness, f_max=c.f_max)
     if settled.failure is not None:
         return patches, settled
+    if not settled.moved:  # balanced as placed: the unsettled record's patches, e_n as press_pad gives it
+        unsettled = replace(scene, contact=c.model_copy(update={"settle": False}))
+        return (contact_patches(unsettled, candidate) if candidate.contacts is not None
+                else pose_patches(unsettled, candidate)[0]), settled
     return list(zip(settled.patches, settled.normals, settled.t1)), settled
 
 
@@ -399,7 +404,8 @@ def _with_holding(finger: FingerRecord, holding, k: int) -> FingerRecord:
 
 
 def _finger(patch: Patch, c: ContactParams) -> FingerRecord:
-    e_n = c.e_n if c.e_n is not None else patch.e_n
+    # with contact.settle the pads are pressed without e_n, judged only where the object rests
+    e_n = c.e_n if c.e_n is not None else patch.e_n if not np.isnan(patch.e_n) else with_e_n(patch).e_n
     force = c.stiffness * patch.volume if c.stiffness is not None else None
     cop = tuple(float(v) for v in patch.cop) if patch.in_contact else None
     return FingerRecord(e_n=float(e_n), contact_area=patch.contact_area, force=force, cop=cop, depth=patch.depth)

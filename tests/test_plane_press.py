@@ -16,7 +16,7 @@ from benchmarks import shapes
 from softgrasp_cli.contact import adjacency, pads
 from softgrasp_cli.contact.mesh import load_mesh, prepare_mesh
 from softgrasp_cli.contact.patch import press_pad, with_e_n
-from softgrasp_cli.contact.plane_press import RegionMemo, press_to_plane
+from softgrasp_cli.contact.plane_press import LastAnswer, PadMemo, press_to_plane
 from softgrasp_cli.contact.settle import Press, settle
 from softgrasp_cli.frames import pad_frame
 
@@ -80,7 +80,7 @@ def test_the_patch_is_press_pads(which, request):
         touch = got.touch - frame[0] @ origin
         want = press_pad(mesh, origin, frame[0], pad, plane - touch, pad_axis=frame[1])
         same_patch(got, want)
-        light = press_to_plane(mesh, origin, frame, pad, plane, torsion=False, regions=RegionMemo())
+        light = press_to_plane(mesh, origin, frame, pad, plane, torsion=False, memo=PadMemo())
         assert np.isnan(light.e_n) and light.volume == got.volume
         assert with_e_n(light).e_n == pytest.approx(want.e_n, rel=1e-12)
         checked += 1
@@ -131,11 +131,13 @@ def test_a_tilted_pad_on_a_flat_face():
     assert x == pytest.approx(-np.tan(th) * a * a / 3 / p, rel=1e-10)
 
 
-def test_region_memo_is_adjacency_regions(cup):
-    memo = RegionMemo()
+@pytest.mark.parametrize("fn", [adjacency.regions, adjacency.neighbour_pairs])
+def test_last_answer_is_the_function(cup, fn):
+    memo = LastAnswer(fn)
     faces = np.arange(0, 4000, 3)
-    for members in (faces, faces, faces[:-5], np.concatenate([faces, [4001]])):
-        np.testing.assert_array_equal(memo(*cup.adjacency, members), adjacency.regions(*cup.adjacency, members))
+    for members in (faces, faces, faces[:-5], np.concatenate([faces, [4001]]), faces[:-5]):
+        np.testing.assert_array_equal(np.concatenate(np.atleast_2d(memo(*cup.adjacency, members))),
+                                      np.concatenate(np.atleast_2d(fn(*cup.adjacency, members))))
 
 
 def test_settled_patches_are_fresh_pressings(cup):

@@ -5,6 +5,7 @@ here from the records' own fields."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -426,3 +427,35 @@ def test_twist_outs_agree_with_nelder_mead(k, words):
     best = minimize(energy, np.zeros(3), method="Nelder-Mead",
                     options=dict(maxfev=150, initial_simplex=np.vstack([np.zeros(3), 0.5 * np.eye(3)])))
     assert best.fun < 1e-3
+
+
+def test_trials_cut_short_change_nothing(tmp_path, monkeypatch):
+    # A trial step of the energy search whose first pad alone stores more energy than
+    # Armijo's rule allows is given up before the other pads are pressed (the energy only
+    # adds up). Brute force: every trial pressed in full gives the same searches, bit for
+    # bit, on the duck's grasps whose searches cut trials (twist outs and rests alike).
+    from benchmarks.bench_hard import FRANKA_MESHES, franka_job
+
+    job = franka_job(FRANKA_MESHES[0], 400, tmp_path)
+    scene = pipeline.scene_for(job)
+    scene = replace(scene, contact=scene.contact.model_copy(update={"settle": True}))
+    chosen = [c for c in job.candidates if str(c.id) in ("47", "214", "294", "310", "388")]
+    moved, cut = settle_module._World.moved, []
+
+    def counted(self, state, step, bound=np.inf):
+        out = moved(self, state, step, bound=bound)
+        cut.append(out == (None, None))
+        return out
+
+    def searches():
+        return [pipeline.settle_grasp(scene, c, pipeline.pose_patches(scene, c)[0])[1] for c in chosen]
+
+    monkeypatch.setattr(settle_module._World, "moved", counted)
+    short = searches()
+    assert sum(cut) >= 20 and any(s.failure is None for s in short) and any(s.twists_out for s in short)
+    monkeypatch.setattr(settle_module._World, "moved", lambda self, state, step, bound=np.inf: moved(self, state, step))
+    for a, b in zip(short, searches()):
+        assert (a.failure, a.iterations, a.residual) == (b.failure, b.iterations, b.residual)
+        np.testing.assert_array_equal(a.rotation, b.rotation)
+        np.testing.assert_array_equal(a.translation, b.translation)
+        assert [p.volume for p in a.patches] == [p.volume for p in b.patches]

@@ -171,6 +171,7 @@ def press_pad(
     f_max: float | None = None,
     start: float | None = None,
     travel: float | None = None,
+    torsion: bool = True,
 ) -> Patch:
     """Slide a pad along ``normal`` to first touch, press it, and integrate its patch.
 
@@ -199,6 +200,8 @@ def press_pad(
     travel : float, optional
         Farthest the pad may slide from ``start`` before touching, m (a finger closing
         fully); no contact beyond it.
+    torsion : bool
+        Integrate ``e_n``; without, it is NaN (``with_e_n`` adds it).
 
     Returns
     -------
@@ -216,12 +219,14 @@ def press_pad(
     touch, pressed = placement.place(mesh, o, frame, pad, h_max, start=start, travel=travel)
     if touch is None:
         return _no_contact(o, frame, pad)
-    return pressed_patch(mesh, o, frame, pad, touch, pressed, h_max, press=press, stiffness=stiffness, f_max=f_max)
+    return pressed_patch(mesh, o, frame, pad, touch, pressed, h_max, press=press, stiffness=stiffness, f_max=f_max,
+                         torsion=torsion)
 
 
 def pressed_patch(mesh: PreparedMesh, o, frame, pad: pads.PadShape, touch: float, pressed: Projected,
                   h_max: float, *, press: str = "depth", stiffness: float | None = None,
-                  f_max: float | None = None, torsion: bool = True, regions=adjacency.regions) -> Patch:
+                  f_max: float | None = None, torsion: bool = True, regions=adjacency.regions,
+                  neighbours=adjacency.neighbour_pairs) -> Patch:
     """``press_pad`` after placement: the patch of a pad pressed from its first touch.
 
     Parameters
@@ -241,10 +246,12 @@ def pressed_patch(mesh: PreparedMesh, o, frame, pad: pads.PadShape, touch: float
         Integrate ``e_n``; without, it is NaN (``with_e_n`` adds it).
     regions : callable
         ``adjacency.regions``, or a function giving its labels (a memo of it).
+    neighbours : callable
+        ``adjacency.neighbour_pairs``, or a memo of it.
     """
     pieces, counts, parent = pads.clip(pressed.triangles, pad)
     pieces, counts, parent, labelled = _visible(mesh, pressed, pieces, counts, parent, touch + h_max, frame, o, pad,
-                                                regions)
+                                                regions, neighbours)
     if len(parent) == 0:
         return _no_contact(o, frame, pad)
 
@@ -283,7 +290,7 @@ def pressed_patch(mesh: PreparedMesh, o, frame, pad: pads.PadShape, touch: float
 
 
 def _visible(mesh, pressed: Projected, pieces, counts, parent, z_limit, frame, origin, pad,
-             regions=adjacency.regions):
+             regions=adjacency.regions, neighbours=adjacency.neighbour_pairs):
     """Drop pieces above no pressed surface, and the parts hidden behind nearer surface.
 
     Pieces of one region of facing faces never overlap unless the surface folds back
@@ -292,7 +299,7 @@ def _visible(mesh, pressed: Projected, pieces, counts, parent, z_limit, frame, o
     hidden-surface removal run.
 
     Returns the kept pieces, and the pressed faces (sorted) with their region labels (by
-    ``regions``: ``adjacency.regions`` or a memo of it).
+    ``regions``: ``adjacency.regions`` or a memo of it; ``neighbours`` likewise).
     """
     lowest = placement.lowest_depths(pressed.plane, parent, pieces, counts)
     rows = lowest < z_limit
@@ -302,7 +309,7 @@ def _visible(mesh, pressed: Projected, pieces, counts, parent, z_limit, frame, o
         return pieces, counts, parent, (faces, np.zeros(0, dtype=np.int64))
     labels = regions(*mesh.adjacency, faces)
     several = labels.max() > 0
-    if several or _folds(mesh, faces, frame, origin, z_limit):
+    if several or _folds(mesh, faces, frame, origin, z_limit, neighbours):
         # faces that face away hide what lies behind them too (folds of defective scans)
         touch = float(lowest[rows].min())
         back = placement.faces_in_slab(mesh, origin, frame, pad, touch, z_limit, away=True)
@@ -314,9 +321,9 @@ def _visible(mesh, pressed: Projected, pieces, counts, parent, z_limit, frame, o
     return pieces, counts, parent, (faces, labels)
 
 
-def _folds(mesh, faces, frame, origin, z_limit) -> bool:
+def _folds(mesh, faces, frame, origin, z_limit, neighbour_pairs=adjacency.neighbour_pairs) -> bool:
     """Whether a pressed face borders a face that does not face the pad within the band."""
-    neighbours = adjacency.neighbour_pairs(*mesh.adjacency, faces)[1]
+    neighbours = neighbour_pairs(*mesh.adjacency, faces)[1]
     away = neighbours[mesh.face_normals[neighbours] @ frame[0] >= -tolerances.FACING]
     if len(away) == 0:
         return False

@@ -20,7 +20,7 @@ from .patch import Patch, pressed_patch
 
 def press_to_plane(mesh: PreparedMesh, origin, frame, pad: pads.PadShape, plane: float, *,
                    start: float | None = None, travel: float | None = None, torsion: bool = True,
-                   regions=adjacency.regions) -> Patch | None:
+                   memo: "PadMemo | None" = None) -> Patch | None:
     """The patch of a pad slid to first touch and pressed on to the depth ``plane``.
 
     Parameters
@@ -37,8 +37,8 @@ def press_to_plane(mesh: PreparedMesh, origin, frame, pad: pads.PadShape, plane:
         As ``press_pad``'s; ``travel`` needs ``start``.
     torsion : bool
         Integrate ``e_n`` (else NaN: ``patch.with_e_n`` adds it).
-    regions : callable
-        ``adjacency.regions`` or a :class:`RegionMemo` of it.
+    memo : PadMemo, optional
+        What the pad's last pressing found (one per pad pressed at nearby poses).
 
     Returns
     -------
@@ -60,20 +60,33 @@ def press_to_plane(mesh: PreparedMesh, origin, frame, pad: pads.PadShape, plane:
     touch = placement.first_touch(column, pad, -np.inf if start is None else near)
     if touch is None or not touch < plane or (travel is not None and not touch <= near + travel):
         return None
-    patch = pressed_patch(mesh, origin, frame, pad, touch, column, plane - touch, torsion=torsion, regions=regions)
+    memo = PadMemo() if memo is None else memo
+    patch = pressed_patch(mesh, origin, frame, pad, touch, column, plane - touch, torsion=torsion,
+                          regions=memo.regions, neighbours=memo.neighbours)
     return patch if patch.in_contact else None
 
 
-class RegionMemo:
-    """``adjacency.regions`` that keeps its last answer: a pad pressed again at nearby poses
-    mostly presses the same faces, whose regions are then known."""
+class LastAnswer:
+    """A function of the mesh's adjacency and some faces, ``fn(indptr, indices, faces)``,
+    that keeps its last answer: a pad pressed again at nearby poses mostly presses the same
+    faces."""
 
-    __slots__ = ("_members", "_labels")
+    __slots__ = ("_fn", "_faces", "_answer")
+
+    def __init__(self, fn):
+        self._fn, self._faces, self._answer = fn, None, None
+
+    def __call__(self, indptr, indices, faces):
+        if self._faces is None or not np.array_equal(faces, self._faces):
+            self._faces, self._answer = faces, self._fn(indptr, indices, faces)
+        return self._answer
+
+
+class PadMemo:
+    """What a pad pressed at one pose found that the next pose may reuse: its pressed faces'
+    regions (``adjacency.regions``) and neighbours (``adjacency.neighbour_pairs``)."""
+
+    __slots__ = ("regions", "neighbours")
 
     def __init__(self):
-        self._members, self._labels = None, None
-
-    def __call__(self, indptr, indices, members) -> np.ndarray:
-        if self._members is None or not np.array_equal(members, self._members):
-            self._members, self._labels = members, adjacency.regions(indptr, indices, members)
-        return self._labels
+        self.regions, self.neighbours = LastAnswer(adjacency.regions), LastAnswer(adjacency.neighbour_pairs)

@@ -34,7 +34,7 @@ from ..compiled import kernel
 from ..frames import cross_rows
 from .mesh import PreparedMesh
 from .patch import Patch, press_pad, with_e_n
-from .plane_press import RegionMemo, press_to_plane
+from .plane_press import PadMemo, press_to_plane
 
 #: Newton steps before the search gives up (``settle_not_converged``); a grasp that settles
 #: takes 2 to 6.
@@ -140,6 +140,11 @@ class Settled:
     twists_out: bool = False
 
     @property
+    def moved(self) -> bool:
+        """Whether the object moved at all (a grasp balanced as placed does not)."""
+        return bool(self.translation.any() or (self.rotation != np.eye(3)).any())
+
+    @property
     def angle(self) -> float:
         """Rotation angle of ``R``, rad."""
         return rotation_angle(self.rotation)
@@ -154,24 +159,35 @@ class Settled:
 
 def rotation_angle(r: np.ndarray) -> float:
     """The angle (rad) of a rotation matrix, accurate for small angles too."""
-    return float(np.arctan2(np.linalg.norm(_vee(r - r.T)) / 2.0, (np.trace(r) - 1.0) / 2.0))
+    return _rotation_angle(np.asarray(r, dtype=np.float64))
 
 
 def rotation(omega) -> np.ndarray:
     """(3, 3) the rotation by the vector ``omega`` (its length in rad), Rodrigues' formula."""
-    omega = np.asarray(omega, dtype=np.float64)
-    angle = float(np.linalg.norm(omega))
-    k = _hat(omega)
+    return _rotation(np.asarray(omega, dtype=np.float64))
+
+
+@kernel
+def _rotation_angle(r):
+    """``rotation_angle``: from the skew part's length (the sine) and the trace (the cosine)."""
+    sine = np.sqrt((r[2, 1] - r[1, 2]) ** 2 + (r[0, 2] - r[2, 0]) ** 2 + (r[1, 0] - r[0, 1]) ** 2) / 2.0
+    return np.arctan2(sine, (r[0, 0] + r[1, 1] + r[2, 2] - 1.0) / 2.0)
+
+
+@kernel
+def _rotation(omega):
+    """``rotation``: ``I + a K + b K^2`` with ``K`` the cross-product matrix of ``omega``."""
+    angle = np.sqrt(omega[0] ** 2 + omega[1] ** 2 + omega[2] ** 2)
+    k = np.array([[0.0, -omega[2], omega[1]], [omega[2], 0.0, -omega[0]], [-omega[1], omega[0], 0.0]])
     if angle < 1e-8:  # the series to the last digit
-        return np.eye(3) + k + k @ k / 2.0
-    return np.eye(3) + np.sin(angle) / angle * k + (1.0 - np.cos(angle)) / angle**2 * (k @ k)
-
-
-def pressure_wrench(points, normals, forces, center) -> np.ndarray:
-    """(6,) net force and moment about ``center`` of normal forces ``forces`` along
-    ``normals`` at ``points`` (object frame, m, N)."""
-    f = np.asarray(forces, float)[:, None] * np.asarray(normals, float)
-    return np.concatenate([f.sum(axis=0), cross_rows(np.asarray(points, float) - center, f).sum(axis=0)])
+        a, b = 1.0, 0.5
+    else:
+        a, b = np.sin(angle) / angle, (1.0 - np.cos(angle)) / angle**2
+    out = np.eye(3) + a * k
+    for i in range(3):
+        for j in range(3):
+            out[i, j] += b * (k[i, 0] * k[0, j] + k[i, 1] * k[1, j] + k[i, 2] * k[2, j])
+    return out
 
 
 def settle(mesh: PreparedMesh, patches, presses, center, *, h_max: float, press: str = "depth",
@@ -335,12 +351,10 @@ def _descend(world: "_World", state: "_State", to_minimum: bool = False) -> tupl
         squeeze = sum(p.volume for p in state.patches)
         grad = to_twist.T @ energy_gradient(world, state)  # dE / dz, z in corner travel (m)
         jac, rates = world.jacobian(state)
-        grow = rates.sum(axis=0)
         hess = -to_twist.T @ (0.5 * (jac + jac.T)) @ to_twist
         if keep is None:  # the motions the normal pressures resist as placed (as _World.model)
             w = world.wrench(state)[0]
-            unit = ((jac * world.scale[:, None] - np.outer(w, grow)) / squeeze) @ to_twist
-            left, sigma, vt = np.linalg.svd(unit, full_matrices=False)
+            left, sigma, vt = np.linalg.svd(world.unit(state), full_matrices=False)
             resisted = sigma * world.h_max >= RANGE
             if np.max(np.abs(left[:, resisted].T @ w), initial=0.0) <= tolerances.SETTLE_RESIDUAL:
                 return state, 0  # balanced along them as placed; the rest is friction's
@@ -368,8 +382,17 @@ def _descend(world: "_World", state: "_State", to_minimum: bool = False) -> tupl
                 f"while the contact energy falls on ({np.degrees(rotation_angle(state.rotation)):.3g} degrees after "
                 f"{iteration} steps)"), twists_out=True), iteration
         slope, failure = float(g @ step), None
-        for _ in range(LINE_SEARCH):
-            trial, failure = world.moved(state, scale * twist)
+        for attempt in range(LINE_SEARCH):
+            # a trial whose outcome is a halving whatever its pads (neither near a kink nor
+            # E's rounding, nor the last) is given up as soon as one pad's energy alone
+            # breaks Armijo's rule: E only adds up
+            decisive = (scale * reach < KINK * world.h_max or -scale * slope <= ROUNDING * e
+                        or attempt == LINE_SEARCH - 1)
+            trial, failure = world.moved(state, scale * twist,
+                                         bound=np.inf if decisive else e + ARMIJO * scale * slope)
+            if trial is None and failure is None:
+                scale /= 2.0
+                continue
             if trial is None and scale * reach < KINK * world.h_max:
                 # a pad lets go (or the object reaches the rotation bound) right here, the
                 # energy falling on: no rest on this side
@@ -383,6 +406,7 @@ def _descend(world: "_World", state: "_State", to_minimum: bool = False) -> tupl
                     break
                 if -scale * slope <= ROUNDING * e:
                     return state, iteration  # the fall is below E's rounding: at its minimum
+                world.deepest = int(np.argmax([world.energy([p]) for p in trial.patches]))
             scale /= 2.0
         else:
             if failure is not None:
@@ -404,10 +428,9 @@ def _curvature(world: "_World", state: "_State") -> float:
     """Least curvature of ``E`` (minus the symmetric part of the normal wrench's Jacobian)
     over the motions the pressures resist, in squeeze per ``h_max`` of corner travel."""
     to_twist = world.to_twist
-    w, squeeze = world.wrench(state)
-    jac, rates = world.jacobian(state)
-    unit = ((jac * world.scale[:, None] - np.outer(w, rates.sum(axis=0))) / squeeze) @ to_twist
-    _, sigma, vt = np.linalg.svd(unit, full_matrices=False)
+    squeeze = world.wrench(state)[1]
+    jac = world.jacobian(state)[0]
+    _, sigma, vt = np.linalg.svd(world.unit(state), full_matrices=False)
     keep = vt[sigma * world.h_max >= RANGE].T
     if keep.shape[1] == 0:
         return np.inf
@@ -466,22 +489,20 @@ class _World:
         self.planes = np.array([_plane(p) for p in patches])
         # force mode: a pad short of its force at h_max stopped there, and stays as in depth mode
         self.follows = [press == "force" and p.depth < h_max for p in patches]
-        corners = self._corners(patches)
-        # the grasp's size: moments are compared with forces over it
-        self.size = max(float(np.max(np.linalg.norm(np.concatenate(corners) - center, axis=1))), tolerances.TINY)
+        # the corners of the pads' bounds, how a twist (dt, d omega) moves them along their
+        # pad's normal, and the grasp's size (moments are compared with forces over it)
+        self.corner_arms, size = _corner_arms(self.frames, self.origins, np.array([p.pad.bounds for p in patches]),
+                                              center)
+        self.size = max(size, tolerances.TINY)
         self.scale = np.concatenate([np.ones(3), np.full(3, 1.0 / self.size)])
-        self.basis = self._unknowns()
-        self.twists = self.scale[:, None] * self.basis  # the unknowns as twists (dt, d omega)
-        # how a twist (dt, d omega) moves each pad's corners along its normal
-        self.corner_arms = np.concatenate([
-            np.hstack([np.broadcast_to(f[0], (4, 3)), cross_rows(xyz - center, f[0])])
-            for f, xyz in zip(self.frames, corners)])
+        twists = self.scale[:, None] * self._unknowns()  # the unknowns as twists (dt, d omega)
         # the unknowns rescaled to unit corner motion: R of the QR of the corners' motions
-        self.whiten = np.linalg.qr(self.corner_arms @ self.twists, mode="r")
-        self.to_twist = self.twists @ np.linalg.inv(self.whiten)  # unit corner motion -> world twist
+        whiten = np.linalg.qr(self.corner_arms @ twists, mode="r")
+        self.to_twist = twists @ np.linalg.inv(whiten)  # unit corner motion -> world twist
         # each patch's moments and first-order terms, once: several stages ask at a state
-        self._memo, self._jacobian = {}, (None, None)
-        self.regions = [RegionMemo() for _ in patches]  # per pad: its pressed faces' regions, last seen
+        self._memo, self._jacobian, self._wrench = {}, (None, None), (None, None)
+        self.memos = [PadMemo() for _ in patches]  # per pad: what its last pressing found
+        self.deepest = 0  # the pad that last stored the most energy at a failed trial
 
     def moments(self, patch: Patch) -> np.ndarray:
         """(6, N) ``_moments`` of a patch, once per patch."""
@@ -505,15 +526,6 @@ class _World:
         """``energy`` of a state's patches."""
         return sum(_energy(p.pieces.u, self.moments(p)) for p in patches)
 
-    def _corners(self, patches):
-        """(4, 3) per pad: the corners of its bounds, world."""
-        out = []
-        for f, o, p in zip(self.frames, self.origins, patches):
-            (x0, y0), (x1, y1) = p.pad.bounds
-            xy = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
-            out.append(o + xy[:, :1] * f[1] + xy[:, 1:] * f[2])
-        return out
-
     def _unknowns(self) -> np.ndarray:
         """(6, r) orthonormal basis of the scaled pressure wrenches (force, moment / size)."""
         n, t1, t2 = self.frames[:, 0], self.frames[:, 1], self.frames[:, 2]
@@ -525,31 +537,32 @@ class _World:
 
     def wrench(self, state: _State) -> tuple[np.ndarray, float]:
         """Scaled net pressure wrench (world) about the moved centre of mass, and the squeeze."""
-        volumes = np.array([p.volume for p in state.patches])
-        cops = np.array([p.cop for p in state.patches])
-        points = (cops - self.center) @ state.rotation.T + self.center + state.translation
-        squeeze = float(volumes.sum())
-        w = pressure_wrench(points, self.frames[:, 0], volumes, self.center + state.translation)
-        return w * self.scale / squeeze, squeeze
+        if self._wrench[0] is not state:  # the stages ask again at the state they end on
+            volumes = np.array([p.volume for p in state.patches])
+            cops = np.array([p.cop for p in state.patches])
+            w, squeeze = _scaled_wrench(cops, volumes, self.frames, state.rotation, state.translation, self.center,
+                                        self.scale)
+            self._wrench = (state, (w, squeeze))
+        return self._wrench[1]
 
     def model(self, state: _State, balance: np.ndarray | None = None) -> _Model:
         """The Jacobian at ``state`` in unit corner motions along the unknowns, for the wrench
         along ``balance`` (6, k); by default along the range of the Jacobian, the directions
         where the pressures resist a motion."""
-        w, squeeze = self.wrench(state)
-        twists, whiten = self.twists, self.whiten
-        jac, rates = self.jacobian(state)
-        grow = rates.sum(axis=0)
-        # the residual is the wrench over the squeeze, which moves too
-        a = ((jac * self.scale[:, None] - np.outer(w, grow)) / squeeze) @ twists
-        unit = np.linalg.solve(whiten.T, a.T).T  # per unit corner motion
+        unit = self.unit(state)
         if balance is None:
             u, sigma, _ = np.linalg.svd(unit, full_matrices=False)
             balance = u[:, sigma * self.h_max >= RANGE]
         left, sigma, vt = np.linalg.svd(balance.T @ unit, full_matrices=False)
         keep = sigma > 1e-12 * sigma[0] if len(sigma) else np.zeros(0, bool)
-        motions = twists @ np.linalg.solve(whiten, vt[keep].T)
-        return _Model(balance, left[:, keep], sigma[keep], motions, self.h_max, self.corner_arms)
+        return _Model(balance, left[:, keep], sigma[keep], self.to_twist @ vt[keep].T, self.h_max, self.corner_arms)
+
+    def unit(self, state: _State) -> np.ndarray:
+        """(6, r) derivative of the scaled wrench by unit corner motions along the unknowns."""
+        w, squeeze = self.wrench(state)
+        jac, rates = self.jacobian(state)
+        # the residual is the wrench over the squeeze, which moves too
+        return ((jac * self.scale[:, None] - np.outer(w, rates.sum(axis=0))) / squeeze) @ self.to_twist
 
     def jacobian(self, state: _State) -> tuple[np.ndarray, np.ndarray]:
         """(6, 6) derivative of the world wrench (per unit stiffness) by a world twist
@@ -575,20 +588,29 @@ class _World:
         self._jacobian = (state, (jac, rates))
         return jac, rates
 
-    def moved(self, state: _State, step) -> tuple[_State | None, str | None]:
-        """The state after a world twist ``step``, or None and why it is out of reach."""
+    def moved(self, state: _State, step, bound: float = np.inf) -> tuple[_State | None, str | None]:
+        """The state after a world twist ``step``, or None and why it is out of reach; None
+        and None once a pad alone stores more energy than ``bound`` (then the pad that last
+        did, ``deepest``, is pressed first; else the pads in their order, the first to lose
+        contact being the one named)."""
         r = rotation(step[3:]) @ state.rotation
         t = state.translation + step[:3]
         angle = rotation_angle(r)
         if angle > tolerances.SETTLE_ROTATION:
             return None, (f"the object would turn by {np.degrees(angle):.3g} degrees (more than "
                           f"{np.degrees(tolerances.SETTLE_ROTATION):.3g})")
-        out = []
-        for k in range(len(state.patches)):
+        out = [None] * len(state.patches)
+        order = range(len(out))
+        if bound < np.inf:
+            order = [self.deepest] + [k for k in order if k != self.deepest]
+        for k in order:
             pressed = self._press(k, r, t)
             if pressed is None:
                 return None, f"finger {k + 1} would lose contact or close beyond its travel"
-            out.append(pressed)
+            if bound < np.inf and self.energy([pressed]) > bound:
+                self.deepest = k
+                return None, None
+            out[k] = pressed
         return _State(r, t, tuple(out)), None
 
     def _press(self, k, r, t) -> Patch | None:
@@ -602,7 +624,7 @@ class _World:
             return patch if patch.in_contact else None
         # the pressed plane is known: press_pad's patch without its search for the touch
         return press_to_plane(self.mesh, o, frame, limits.pad, self.planes[k], start=limits.start,
-                              travel=limits.travel, torsion=False, regions=self.regions[k])
+                              travel=limits.travel, torsion=False, memo=self.memos[k])
 
     def result(self, state: _State, res: float, iterations: int, failure: str | None = None,
                twists_out: bool = False) -> Settled:
@@ -650,9 +672,11 @@ def _first_order_terms(u, plane, frame, r, moments, deep):
     basis[3, 3:] = _cross(frame[0], frame[1])
     basis[4, 3:] = _cross(frame[0], frame[2])
     basis[5, 3:] = _cross(frame[1], frame[2])
-    g_deep = np.zeros((3, 6))
-    g0, gx, gy = np.empty(6), np.empty(6), np.empty(6)
-    i0, ix, iy, sums, pull = np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(3), np.zeros(6)
+    # every integral is sum_j (w0 G0 + wx Gx + wy Gy) over the pieces for weights (w0, wx, wy)
+    # of piece j: its coefficients on the basis rows are summed first, the basis applied once
+    coef = np.zeros((4, 6))  # rows: -i0, -ix, -iy, pull; columns: basis rows
+    weights = np.empty((4, 3))
+    sums = np.zeros(3)
     for j in range(len(u)):
         a, b, c = u[j, 0], u[j, 1], u[j, 2]
         depth = plane - a
@@ -661,20 +685,36 @@ def _first_order_terms(u, plane, frame, r, moments, deep):
         sums[0] += area
         sums[1] += sx
         sums[2] += sy
+        weights[0, 0], weights[0, 1], weights[0, 2] = area, sx, sy
+        weights[1, 0], weights[1, 1], weights[1, 2] = sx, sxx, sxy
+        weights[2, 0], weights[2, 1], weights[2, 2] = sy, sxy, syy
+        weights[3, 0] = a * area + b * sx + c * sy
+        weights[3, 1] = a * sx + b * sxx + c * sxy
+        weights[3, 2] = a * sy + b * sxy + c * syy
+        for row in range(4):
+            w0, wx, wy = weights[row, 0], weights[row, 1], weights[row, 2]
+            coef[row, 0] += w0
+            coef[row, 1] += w0 * b
+            coef[row, 2] += w0 * c
+            coef[row, 3] += w0 * depth * b - wx * (1.0 + b * b) - wy * b * c
+            coef[row, 4] += w0 * depth * c - wx * b * c - wy * (1.0 + c * c)
+            coef[row, 5] += wx * c - wy * b
+    i0, ix, iy, pull = np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(6)
+    for q in range(6):
+        for k in range(6):
+            i0[q] -= coef[0, k] * basis[k, q]
+            ix[q] -= coef[1, k] * basis[k, q]
+            iy[q] -= coef[2, k] * basis[k, q]
+            pull[q] += coef[3, k] * basis[k, q]
+    g_deep = np.zeros((3, 6))
+    if deep >= 0:
+        b, c = u[deep, 1], u[deep, 2]
+        depth = plane - u[deep, 0]
         for q in range(6):
-            g0[q] = (basis[0, q] + b * basis[1, q] + c * basis[2, q] + depth * b * basis[3, q]
-                     + depth * c * basis[4, q])
-            gx[q] = -(1.0 + b * b) * basis[3, q] - b * c * basis[4, q] + c * basis[5, q]
-            gy[q] = -b * c * basis[3, q] - (1.0 + c * c) * basis[4, q] - b * basis[5, q]
-            i0[q] -= area * g0[q] + sx * gx[q] + sy * gy[q]
-            ix[q] -= sx * g0[q] + sxx * gx[q] + sxy * gy[q]
-            iy[q] -= sy * g0[q] + sxy * gx[q] + syy * gy[q]
-            pull[q] += ((a * area + b * sx + c * sy) * g0[q] + (a * sx + b * sxx + c * sxy) * gx[q]
-                        + (a * sy + b * sxy + c * syy) * gy[q])
-        if j == deep:
-            g_deep[0, :] = g0
-            g_deep[1, :] = gx
-            g_deep[2, :] = gy
+            g_deep[0, q] = (basis[0, q] + b * basis[1, q] + c * basis[2, q] + depth * b * basis[3, q]
+                            + depth * c * basis[4, q])
+            g_deep[1, q] = -(1.0 + b * b) * basis[3, q] - b * c * basis[4, q] + c * basis[5, q]
+            g_deep[2, q] = -b * c * basis[3, q] - (1.0 + c * c) * basis[4, q] - b * basis[5, q]
     return g_deep, i0, ix, iy, sums, pull
 
 
@@ -702,6 +742,48 @@ def _wrench_jacobian(frames, origins, c, volumes, i0, ix, iy):
     return jac
 
 
+@kernel
+def _corner_arms(frames, origins, bounds, center):
+    """(4 m, 6) rows ``(n, (X - c) x n)`` at the corners ``X`` of each pad's bounds (m, 2, 2),
+    and the largest distance from ``center`` to a corner."""
+    m = len(frames)
+    arms = np.empty((4 * m, 6))
+    size = 0.0
+    for k in range(m):
+        n = frames[k, 0]
+        xs = (bounds[k, 0, 0], bounds[k, 1, 0], bounds[k, 1, 0], bounds[k, 0, 0])
+        ys = (bounds[k, 0, 1], bounds[k, 0, 1], bounds[k, 1, 1], bounds[k, 1, 1])
+        for corner in range(4):
+            arm = origins[k] + xs[corner] * frames[k, 1] + ys[corner] * frames[k, 2] - center
+            size = max(size, np.sqrt(arm[0] * arm[0] + arm[1] * arm[1] + arm[2] * arm[2]))
+            arms[4 * k + corner, :3] = n
+            arms[4 * k + corner, 3:] = _cross(arm, n)
+    return arms, size
+
+
+@kernel
+def _scaled_wrench(cops, volumes, frames, rotation, translation, center, scale):
+    """``_World.wrench``: the net wrench of the pads' normal forces ``volumes`` at their
+    centres of pressure ``cops`` (object frame), moved by ``(rotation, translation)``, about
+    the moved centre, scaled and over the squeeze; and the squeeze."""
+    w = np.zeros(6)
+    squeeze = 0.0
+    for k in range(len(volumes)):
+        squeeze += volumes[k]
+        n = frames[k, 0]
+        arm = np.empty(3)
+        for i in range(3):
+            # the moved point less the moved centre: R (X - c)
+            arm[i] = (rotation[i, 0] * (cops[k, 0] - center[0]) + rotation[i, 1] * (cops[k, 1] - center[1])
+                      + rotation[i, 2] * (cops[k, 2] - center[2]))
+        f = volumes[k] * n
+        m = _cross(arm, f)
+        for i in range(3):
+            w[i] += f[i]
+            w[3 + i] += m[i]
+    return w * scale / squeeze, squeeze
+
+
 def _plane(patch: Patch) -> float:
     """Pad-coordinate depth of a patch's pressed plane."""
     return patch.touch - patch.frame[0] @ patch.origin + patch.depth
@@ -714,10 +796,6 @@ def _deepest(patch: Patch) -> tuple[int, float, float]:
     u = p.u[:, 0:1] + p.u[:, 1:2] * p.polygons[..., 0] + p.u[:, 2:3] * p.polygons[..., 1]
     j, v = np.unravel_index(np.argmax(np.where(live, u, -np.inf)), u.shape)
     return int(j), float(p.polygons[j, v, 0]), float(p.polygons[j, v, 1])
-
-
-def _hat(v) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
 def _vee(m) -> np.ndarray:
