@@ -149,8 +149,7 @@ def test_exact_conditions_jacobian_by_finite_differences(mode, l1):
     X = rng.normal(size=(K, n))
     X[:, :3] /= np.linalg.norm(X[:, :3], axis=1, keepdims=True)
     X = kkt.hold(gr, kind, stick, X)
-    a = rng.normal(size=(K, 3))
-    a /= np.linalg.norm(a, axis=1, keepdims=True)
+    a = unit_rows(rng, K)
     fixed = {"sphere": None, "radial": a,
              "chart": (a, np.cross(a, rng.normal(size=(K, 3))), rng.normal(size=(K, 2)))}[mode]
     R, J, wr, fn = kkt.conditions(gr, kind, stick, mode, X, fixed)
@@ -221,18 +220,33 @@ def test_support_solve_against_linear_programs(l1):
     # value h(u), which lies between the support values of inner and outer polyhedra
     rng = np.random.default_rng(9)
     gr = _rebuilt(random_grasp(rng, 3), l1)
-    U = rng.normal(size=(4, 3))
-    U /= np.linalg.norm(U, axis=1, keepdims=True)
-    W = np.concatenate([U, U @ gr.lam0.T], axis=1)
-    for eps in (1e-2, 1e-3, 1e-4, 1e-6):
-        W, val, grad = dual.newton(gr, W, eps, "lam", max_iter=40)
+    U = unit_rows(rng, 4)
+    W, val, grad = support_duals(gr, U, (1e-2, 1e-3, 1e-4, 1e-6))
     assert np.abs(grad[:, 3:]).max() < 1e-9 * FMAX
-    edges = 24
-    ball = sample_inradius(edges)
     for u, v in zip(U, val):
-        inner = support_lp(gr, u, latlong_sphere(edges))
-        outer = support_lp(gr, u, latlong_sphere(edges) / ball)
+        inner, outer = support_bracket(gr, u)
         assert inner * (1 - 1e-9) <= v <= outer + FMAX * 1e-6 * gr.m * (np.log(2) + MU)
+
+
+def unit_rows(rng, k):
+    """(k, 3) random unit directions."""
+    U = rng.normal(size=(k, 3))
+    return U / np.linalg.norm(U, axis=1, keepdims=True)
+
+
+def support_duals(gr, U, levels):
+    """Smoothed support solves over lam for the directions U (k, 3), through the smoothing
+    levels in turn from the least-squares lam: the dual points, values and gradients."""
+    W = np.concatenate([U, U @ gr.lam0.T], axis=1)
+    for eps in levels:
+        W, val, grad = dual.newton(gr, W, eps, "lam", max_iter=40)
+    return W, val, grad
+
+
+def support_bracket(gr, u, edges=24):
+    """Support values along u of W_int with polyhedral friction sets inside and outside the
+    exact ones (`polyhedral_bracket`'s sets), by linear programs."""
+    return support_lp(gr, u, latlong_sphere(edges)), support_lp(gr, u, latlong_sphere(edges) / sample_inradius(edges))
 
 
 def support_lp(gr, u, S):
@@ -262,21 +276,15 @@ def test_exact_points_above_smoothed_support_points_lie_on_the_boundary(l1):
     # than the inner's (it is on the boundary, next to the support point)
     rng = np.random.default_rng(13)
     gr = _rebuilt(random_grasp(rng, 3), l1)
-    U = rng.normal(size=(8, 3))
-    U /= np.linalg.norm(U, axis=1, keepdims=True)
-    W = np.concatenate([U, U @ gr.lam0.T], axis=1)
-    for eps in bound.SUPPORT_LEVELS:
-        W, _, grad = dual.newton(gr, W, eps, "lam", max_iter=40)
+    U = unit_rows(rng, 8)
+    W, _, grad = support_duals(gr, U, bound.SUPPORT_LEVELS)
     targets = grad[:, :3] + 1e-3 * FMAX * rng.normal(size=(8, 3))
     F, ok = kkt.points_above(gr, W, bound.SUPPORT_LEVELS[-1], targets, bound.CHART_STEPS, bound.CHART_SWITCHES)
     assert ok.sum() >= 6
-    edges = 24
-    ball = sample_inradius(edges)
     for u, f, t in zip(U[ok], F[ok], targets[ok]):
         across = np.linalg.svd(u[None])[2][1:]  # any basis of the plane across u
         np.testing.assert_allclose(across @ f, across @ t, rtol=0, atol=1e-9 * FMAX)
-        inner = support_lp(gr, u, latlong_sphere(edges))
-        outer = support_lp(gr, u, latlong_sphere(edges) / ball)
+        inner, outer = support_bracket(gr, u)
         assert inner * (1 - 1e-9) <= f @ u <= outer * (1 + 1e-9)
 
 
